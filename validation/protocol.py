@@ -93,6 +93,8 @@ def run_protocol(
         Rest group of the protocol's schedule, or any schedule.
     env_kwargs : dict, optional
         Keyword arguments of the environment (``effort``, ``dt``, ...); the policy's own.
+        Those of training episodes (``random_initial_fatigue``, ``max_episode_steps``,
+        ``stagger_starts``) are ignored: the episode is the protocol's.
     seed : int
         Seed of the environments (the initial target); the subjects are given.
     progress : bool
@@ -110,7 +112,9 @@ def run_protocol(
     schedule = group if isinstance(group, Schedule) else Schedule.protocol(group)
     group_name = group if isinstance(group, str) else "schedule"
     env_kwargs = dict(env_kwargs or {})
-    env_kwargs.pop("random_initial_fatigue", None)
+    # Training-episode options: the protocol sets its own episode (rested, one schedule).
+    for key in ("random_initial_fatigue", "max_episode_steps", "stagger_starts"):
+        env_kwargs.pop(key, None)
     n = len(subjects)
     probe = PointingVectorEnv(1, random_initial_fatigue=False, **env_kwargs)
     dt = probe.dt
