@@ -5,7 +5,7 @@ import gymnasium as _gym
 from rl._render import record_episode, write_video
 from rl._task import Schedule, Zone, iso_sequence, target_positions
 from rl.env import PointingEnv
-from rl.vector import PointingVectorEnv
+from rl.vector import MAX_EPISODE_STEPS, PointingVectorEnv
 
 # The entry points are strings, so that gym.make loads the module when it needs it.
 if "rl/MidAirPointing-v0" not in _gym.registry:
@@ -13,7 +13,7 @@ if "rl/MidAirPointing-v0" not in _gym.registry:
         id="rl/MidAirPointing-v0",
         entry_point="rl.env:PointingEnv",
         vector_entry_point="rl.vector:PointingVectorEnv",
-        max_episode_steps=1000,
+        max_episode_steps=MAX_EPISODE_STEPS,
     )
 
 __all__ = [

@@ -138,8 +138,9 @@ class PointingEnv(gym.Env):
 
     .. rubric:: Episode End
 
-    No termination. Truncation after ``max_episode_steps`` control steps (1000 from the
-    registration: 50 s at the default ``dt``), and at the end of a schedule given in
+    No termination. Truncation after ``max_episode_steps`` control steps (3000 from the
+    registration: 150 s at the default ``dt``, a pointing period, its rest and the return to
+    pointing; see ``rl.vector.MAX_EPISODE_STEPS``), and at the end of a schedule given in
     ``options`` (the evaluation protocol lasts 290 s: pass ``max_episode_steps=5800`` to
     :func:`gymnasium.make`, or use the class directly).
 
@@ -173,7 +174,7 @@ class PointingEnv(gym.Env):
         at 20 Hz reaches almost none at 10 Hz (``test_control_period_and_substeps`` in
         ``tests/rl/test_env.py``). 20 Hz leaves 26 decisions per target at the 1.3 s switch
         time, 2.5 times fewer than a decision per step of the thesis's 50 Hz physics, which
-        shortens PPO's credit assignment. A 1000-step episode spans 50 s.
+        shortens PPO's credit assignment.
     substeps : int, default 4
         Physics steps (:meth:`arm.Arm.step`: semi-implicit Euler with inelastic joint stops,
         run for all arms at once by :class:`arm.ArmBatch`) per control period: 12.5 ms each

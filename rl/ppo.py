@@ -137,13 +137,13 @@ class PPOSettings:
     ==========================  ===============  =================  ==============================
 
     The thesis's settings learn next to nothing in their 1e6 steps (42 s here): hit rate 3 %,
-    mean distance 0.49 m. The defaults train in about 3 minutes, but not yet reliably: of four
-    seeds one reached a hit rate of 87 % (median time to reach 0.28 s), the others 45-58 %,
-    pointing well in the protocol's first period and worse after its rests. Two properties of
-    the environment's training episodes are the likely causes: 1000 steps are 50 s at 20 Hz,
-    so an episode rarely holds a rest followed by more pointing, and the 128 batched episodes
-    start and end together, so successive updates see different phases of an episode (offsetting
-    each environment's step counter at the start took seed 0 from 46 % to 100 %).
+    mean distance 0.49 m. The defaults were first chosen on 50 s training episodes that all
+    started and ended together; they trained in about 3 minutes but unreliably (hit rates of
+    45-87 % over four seeds), pointing well in the protocol's first period and worse after its
+    rests. Two properties of those episodes were the causes, and the environment now avoids
+    both: an update saw all 128 environments in the same phase of their episodes
+    (:class:`rl.PointingVectorEnv` staggers their starts: seed 0 went from 46 % to 100 %), and
+    two of three 50 s episodes never rested (150 s episodes: seed 1 went from 48 % to 99 %).
     """
 
     env_id: str = "rl/MidAirPointing-v0"

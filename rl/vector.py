@@ -17,8 +17,13 @@ from rl._core import OBS_HIGH, OBS_LOW, PointingCore
 from rl.env import ACTION_SIZE, check_action
 
 AUTORESET_MODES = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
-#: Registration's time limit, in control steps.
-MAX_EPISODE_STEPS = 1000
+#: Registration's time limit, in control steps: 150 s at the default 20 Hz, so that a training
+#: episode holds its first pointing period (30-90 s), the rest after it (5-20 s) and the
+#: return to pointing. (The thesis's "time horizon 1000" is ML-Agents' trajectory length for
+#: value bootstrapping, not an episode limit.) With 1000 steps (50 s) two of three episodes
+#: never rest, and agents trained on them point well in the protocol's first period but
+#: poorly after a rest: hit rate 0.48 against 0.99 with 3000 steps (seed 1, default PPO).
+MAX_EPISODE_STEPS = 3000
 
 
 class PointingVectorEnv(gym.vector.VectorEnv):
@@ -35,8 +40,16 @@ class PointingVectorEnv(gym.vector.VectorEnv):
     ----------
     num_envs : int, default 16
         Number of environments (>= 1).
-    max_episode_steps : int, default 1000
+    max_episode_steps : int, default 3000
         Truncation, in control steps (the registration's limit of the single environment).
+    stagger_starts : bool, default True
+        Spread the batch's episodes over their length: after :meth:`reset`, the first episode
+        of each environment without a schedule in its options is truncated after a uniformly
+        drawn ``1 ... max_episode_steps`` steps (from the batch's seed), later ones after
+        ``max_episode_steps``. Without it all episodes start and end together, and each
+        rollout of a learner sees every environment in the same phase of its episode (all
+        pointing, or all resting after the first period). Episodes with a given schedule
+        (evaluation) always run to its end or the time limit.
     autoreset_mode : {AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP}, default SAME_STEP
         ``SAME_STEP``: an environment that ends is reset within the same :meth:`step`; the
         returned observation is the new episode's first and ``info["final_obs"]`` (shape
@@ -83,6 +96,7 @@ class PointingVectorEnv(gym.vector.VectorEnv):
         *,
         max_episode_steps: int = MAX_EPISODE_STEPS,
         autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
+        stagger_starts: bool = True,
         render_mode: str | None = None,
         **kwargs,
     ):
@@ -98,6 +112,8 @@ class PointingVectorEnv(gym.vector.VectorEnv):
             )
         if max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be an integer >= 1, got {max_episode_steps}")
+        if not isinstance(stagger_starts, (bool, np.bool_)):
+            raise ValueError(f"stagger_starts must be True or False, got {stagger_starts!r}")
         try:
             mode = AutoresetMode(autoreset_mode)
         except ValueError:
@@ -114,6 +130,7 @@ class PointingVectorEnv(gym.vector.VectorEnv):
             )
         self.num_envs = int(num_envs)
         self.max_episode_steps = int(max_episode_steps)
+        self.stagger_starts = bool(stagger_starts)
         self.autoreset_mode = mode
         self.render_mode = render_mode
         self._core = PointingCore(self.num_envs, **kwargs)
@@ -128,6 +145,7 @@ class PointingVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._options: list[Mapping | None] = [None] * self.num_envs
         self._pending = np.zeros(self.num_envs, dtype=bool)  # NEXT_STEP: reset on next step
+        self._limit = np.full(self.num_envs, self.max_episode_steps, dtype=np.int64)
         self._mask = np.ones(self.num_envs, dtype=bool)
         self._mask.flags.writeable = False  # shared by every "_key" entry of info
         self._renderer = None
@@ -166,6 +184,8 @@ class PointingVectorEnv(gym.vector.VectorEnv):
             seeds = list(seed)
             if len(seeds) != n:
                 raise ValueError(f"seed must be an int or a list of {n} seeds, got {len(seeds)}")
+            if seeds[0] is not None:
+                self._np_random, self._np_random_seed = seeding.np_random(int(seeds[0]))
         if options is None or isinstance(options, Mapping):
             per_env = [options] * n
         else:
@@ -179,6 +199,11 @@ class PointingVectorEnv(gym.vector.VectorEnv):
             self._core.reset(i, rng, per_env[i])
             self._options[i] = per_env[i]
         self._pending[:] = False
+        self._limit[:] = self.max_episode_steps
+        if self.stagger_starts:
+            free = np.array([not (o and "schedule" in o) for o in per_env])
+            draws = self.np_random.integers(1, self.max_episode_steps, n, endpoint=True)
+            self._limit[free] = draws[free]
         core = self._core
         MA, MF, MR = core.fatigue
         info = {
@@ -214,7 +239,7 @@ class PointingVectorEnv(gym.vector.VectorEnv):
         a = check_action(actions, (self.num_envs, ACTION_SIZE))
         core.step(a)
         reward = core.reward.copy()
-        truncated = core.done | (core.steps >= self.max_episode_steps)
+        truncated = core.done | (core.steps >= self._limit)
         terminated = np.zeros(self.num_envs, dtype=bool)
         info = self._step_info()
         if self.autoreset_mode is AutoresetMode.NEXT_STEP:
@@ -236,6 +261,7 @@ class PointingVectorEnv(gym.vector.VectorEnv):
 
     def _reset_one(self, i: int) -> None:
         self._core.reset(i, self._core.rngs[i], self._options[i])
+        self._limit[i] = self.max_episode_steps
 
     def _step_info(self) -> dict:
         core = self._core

@@ -25,15 +25,15 @@ def test_check_env_passes(effort):
 
 def test_registered_and_made_with_the_time_limit():
     env = gym.make("rl/MidAirPointing-v0", effort="instantaneous", tau_f=0.16)
-    assert env.spec.max_episode_steps == 1000
+    assert env.spec.max_episode_steps == 3000  # 150 s: a period, its rest and more
     assert env.spec.entry_point == "rl.env:PointingEnv"
     assert env.unwrapped.effort == "instantaneous" and env.unwrapped.tau_f == 0.16
     env.reset(seed=3)
     zero = np.zeros(4, dtype=np.float32)
-    for k in range(1000):
+    for k in range(3000):
         _, _, terminated, truncated, _ = env.step(zero)
         assert not terminated
-        assert truncated == (k == 999)
+        assert truncated == (k == 2999)
     assert PointingEnv().tau_f == 0.1  # the thesis's best for 3CC-r
 
 

@@ -14,7 +14,7 @@ def test_batch_reproduces_single_environments_seeded_seed_plus_i():
     n, steps = 3, 40
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1.2, 1.2, (steps, n, 4))
-    batch = PointingVectorEnv(n, effort="3cc-r")
+    batch = PointingVectorEnv(n, effort="3cc-r", stagger_starts=False)
     obs_b, info_b = batch.reset(seed=100)
     singles = [PointingEnv(effort="3cc-r") for _ in range(n)]
     obs_s = [env.reset(seed=100 + i)[0] for i, env in enumerate(singles)]
@@ -67,7 +67,7 @@ def test_same_step_autoreset_returns_the_final_observation():
 
 
 def test_schedule_end_truncates_and_next_step_mode_resets_on_the_next_call():
-    envs = PointingVectorEnv(2, autoreset_mode="NextStep", dt=0.1)
+    envs = PointingVectorEnv(2, autoreset_mode="NextStep", dt=0.1, stagger_starts=False)
     envs.reset(seed=0, options=[SHORT, None])
     zero = np.zeros((2, 4))
     for _ in range(19):
@@ -78,6 +78,42 @@ def test_schedule_end_truncates_and_next_step_mode_resets_on_the_next_call():
     _, reward, _, truncated, _ = envs.step(zero)
     assert reward[0] == 0.0 and not truncated.any()
     assert envs._core.steps[0] == 0 and envs._core.steps[1] == 21
+
+
+def _episode_ends(envs, steps):
+    """Step indices (1-based) at which each environment's episodes were truncated."""
+    ends = [[] for _ in range(envs.num_envs)]
+    zero = np.zeros((envs.num_envs, 4))
+    for k in range(1, steps + 1):
+        truncated = envs.step(zero)[3]
+        for i in np.flatnonzero(truncated):
+            ends[i].append(k)
+    return ends
+
+
+def test_staggered_starts_spread_first_episodes_then_keep_the_time_limit():
+    n, limit = 12, 20
+    envs = PointingVectorEnv(n, max_episode_steps=limit, dt=0.1)
+    envs.reset(seed=5)
+    ends = _episode_ends(envs, 3 * limit)
+    firsts = [e[0] for e in ends]
+    assert all(1 <= f <= limit for f in firsts)
+    assert len(set(firsts)) > n // 2  # spread, not synchronous
+    for e in ends:  # after the first, every episode runs the full limit
+        assert np.all(np.diff(e) == limit)
+    again = PointingVectorEnv(n, max_episode_steps=limit, dt=0.1)
+    again.reset(seed=5)
+    assert _episode_ends(again, limit) == [[f] for f in firsts]  # reproducible from the seed
+
+
+def test_without_staggering_or_with_a_schedule_episodes_end_together():
+    limit = 15
+    plain = PointingVectorEnv(4, max_episode_steps=limit, dt=0.1, stagger_starts=False)
+    plain.reset(seed=1)
+    assert _episode_ends(plain, limit) == [[limit]] * 4
+    scheduled = PointingVectorEnv(4, max_episode_steps=limit, dt=0.1)
+    scheduled.reset(seed=1, options={"schedule": {"pointing": [5.0], "rests": [5.0]}})
+    assert _episode_ends(scheduled, limit) == [[limit]] * 4
 
 
 def test_make_vec_uses_the_batched_entry_point():
@@ -99,6 +135,7 @@ def test_make_vec_uses_the_batched_entry_point():
         ({"num_envs": 0}, "num_envs"),
         ({"num_envs": 2, "max_episode_steps": 0}, "max_episode_steps"),
         ({"num_envs": 2, "autoreset_mode": "sometimes"}, "autoreset_mode"),
+        ({"num_envs": 2, "stagger_starts": "yes"}, "stagger_starts"),
         ({"num_envs": 2, "effort": "x"}, "effort"),
     ],
 )

@@ -12,8 +12,9 @@ import rl
 from rl.policy import load_policy
 from rl.ppo import PPO, PPOSettings
 
-# 16 arms x 128 steps per update, 10 updates: 20,480 steps. Each arm's first 1000-step episode
-# ends (by truncation) inside update 8.
+# 16 arms x 128 steps per update, 10 updates: 20,480 steps, 1280 per arm. The environment
+# staggers the arms' first episodes (truncated after a uniform 1-3000 steps), so some end
+# within the run, in different updates, and none can be longer than the steps taken.
 SETTINGS = PPOSettings(
     env_id="rl/MidAirPointing-v0",
     env_kwargs={"effort": "3cc-r", "tau_f": 0.1},
@@ -37,8 +38,10 @@ def test_smoke_training_runs_and_stays_healthy(trained):
     _, history = trained
     assert len(history) == 10 and history[-1]["steps"] == 20_480
     episodes = [m["episodes"] for m in history]
-    assert sum(episodes) == 16 and episodes[7] == 16
-    assert history[7]["length_mean"] == 1000
+    assert 1 <= sum(episodes) < 16 and max(episodes) < sum(episodes)
+    for k, m in enumerate(history):
+        if m["episodes"]:
+            assert 1 <= m["length_mean"] <= 128 * (k + 1)
     for m in history:
         for key in ("approx_kl", "clip_fraction", "entropy", "value_loss", "policy_loss"):
             assert math.isfinite(m[key]), (key, m)
