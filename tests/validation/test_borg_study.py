@@ -66,6 +66,21 @@ def test_protocol_timing_and_switch_counts(condition):
     assert np.sum(np.isclose(lengths, 1.3)) == 4 * 46
 
 
+def test_protocol_ignores_the_training_episode_options_of_a_policy():
+    # A policy's settings carry its training episodes' options; the protocol's episode wins.
+    subjects = draw_subjects(1, 0, seed=1)
+    kwargs = {"max_episode_steps": 10, "stagger_starts": True, "random_initial_fatigue": True}
+    (run,) = run_protocol(
+        lambda obs: np.zeros((len(obs), 4), np.float32),
+        subjects,
+        "waist-bent",
+        "G1",
+        env_kwargs=kwargs,
+        progress=False,
+    )
+    assert run.time[-1] == pytest.approx(240 + 50)
+
+
 def result(name, final_values):
     time = np.array([0.0, 60.0, 140.0, 205.0, 280.0])
     borg = np.outer(final_values, [0.0, 0.25, 0.5, 0.75, 1.0])
