@@ -3,9 +3,15 @@
 The recording (../shared/data/jang2017_kinect) is one person pointing at shoulder height for
 five minutes with short rests. Its shoulder, elbow and hand positions go through
 :mod:`arm.mocap` (inverse dynamics with the participant's anthropometry) to a shoulder torque,
-then the same 3CC-r and Borg mapping as the Borg study. Beside it, the trained agent, given the
-participant's anthropometry, performs the matching task: the zone and the pointing and rest
-periods read off the recording.
+then the same 3CC-r and Borg mapping as the Borg study. Beside it, the trained agent performs
+the matching task (the zone and the pointing and rest periods read off the recording) twice: with
+the participant's anthropometry, and as the thesis's average man (:meth:`arm.Anthropometry.thesis`).
+
+The second is there because the participant lies outside the population the agent was trained
+on (the thesis's: body mass N(80 kg, 1 kg), fixed segment lengths), 9 standard deviations lighter
+and with shorter arms. A policy need not transfer that far, and the shipped one does so poorly:
+with the participant's body it moves jerkily, with torques above T_max, so its prediction
+reflects the policy's reach more than the task. The average man is inside the population.
 """
 
 from __future__ import annotations
@@ -80,15 +86,26 @@ def matching_task(t, shoulder, hand) -> tuple[Zone, Schedule, float]:
 
 
 @dataclass(frozen=True)
+class SimulatedAgent:
+    """The agent on the matching task: shoulder torque norm (N·m) and Borg CR10 over time (s)."""
+
+    label: str
+    time: np.ndarray
+    torque: np.ndarray
+    borg: np.ndarray
+
+
+@dataclass(frozen=True)
 class RecordedComparison:
-    """Borg CR10 over time: the recorded person and the simulated agent on the same task."""
+    """Borg CR10 over time: the recorded person and simulated agents on the same task.
+
+    ``agents[0]`` has the participant's anthropometry, ``agents[1]`` the thesis's average man's.
+    """
 
     recorded_time: np.ndarray
     recorded_torque: np.ndarray
     recorded_borg: np.ndarray
-    simulated_time: np.ndarray
-    simulated_torque: np.ndarray
-    simulated_borg: np.ndarray
+    agents: tuple[SimulatedAgent, ...]
     zone: Zone
     schedule: Schedule
 
@@ -103,14 +120,9 @@ class RecordedComparison:
             color="tab:gray",
             label="recorded person (Kinect, arm.mocap)",
         )
-        top.plot(
-            self.simulated_time,
-            self.simulated_torque,
-            lw=0.6,
-            color="tab:blue",
-            alpha=0.8,
-            label="simulated agent",
-        )
+        colors = ("tab:blue", "tab:orange")
+        for agent, color in zip(self.agents, colors, strict=False):
+            top.plot(agent.time, agent.torque, lw=0.6, color=color, alpha=0.8, label=agent.label)
         top.set(
             ylabel="||T|| (N·m)",
             title=(
@@ -121,7 +133,8 @@ class RecordedComparison:
         top.legend(fontsize="small", loc="upper right")
         top.grid(alpha=0.3)
         bottom.plot(self.recorded_time, self.recorded_borg, color="tab:gray", label="recorded")
-        bottom.plot(self.simulated_time, self.simulated_borg, color="tab:blue", label="simulated")
+        for agent, color in zip(self.agents, colors, strict=False):
+            bottom.plot(agent.time, agent.borg, color=color, label=agent.label)
         bottom.set(xlabel="time (s)", ylabel="Borg CR10 (3CC-r)")
         bottom.legend(fontsize="small", loc="upper left")
         bottom.grid(alpha=0.3)
@@ -137,7 +150,8 @@ def compare_with_recording(
     slope: float = BORG_SLOPE,
     progress: bool = True,
 ) -> RecordedComparison:
-    """Borg CR10 of the recorded person and of the agent doing the matching task."""
+    """Borg CR10 of the recorded person and of the agent doing the matching task, as the
+    participant and as the thesis's average man (see the module's documentation)."""
     params = threecc.Params.preset("cheema2020") if params is None else params
     recording = mocap.read_kinect_recording(path)
     person = participant()
@@ -147,20 +161,25 @@ def compare_with_recording(
     )
     zone, schedule, start = matching_task(t, recording.shoulder, recording.hand)
     _, recorded_borg = borg_from_torque(t, torque, person.shoulder_mvt, params, slope)
-    (run,) = run_protocol(
-        policy, [person], zone, schedule, env_kwargs=env_kwargs, progress=progress
+    bodies = {
+        "simulated agent, the participant's body": person,
+        "simulated agent, the thesis's average man": Anthropometry.thesis("male"),
+    }
+    runs = run_protocol(
+        policy, list(bodies.values()), zone, schedule, env_kwargs=env_kwargs, progress=progress
     )
-    # The agent starts rested where the person starts pointing.
-    sim_time = start + np.concatenate([[0.0], run.time])
-    sim_torque = np.vstack([run.record.shoulder_torque, run.record.shoulder_torque[-1:]])
-    _, simulated_borg = borg_from_torque(sim_time, sim_torque, person.shoulder_mvt, params, slope)
+    agents = []
+    for (label, body), run in zip(bodies.items(), runs, strict=True):
+        # The agent starts rested where the person starts pointing.
+        sim_time = start + np.concatenate([[0.0], run.time])
+        sim_torque = np.vstack([run.record.shoulder_torque, run.record.shoulder_torque[-1:]])
+        _, borg = borg_from_torque(sim_time, sim_torque, body.shoulder_mvt, params, slope)
+        agents.append(SimulatedAgent(label, sim_time, np.linalg.norm(sim_torque, axis=1), borg))
     return RecordedComparison(
         recorded_time=t,
         recorded_torque=np.linalg.norm(torque, axis=1),
         recorded_borg=recorded_borg,
-        simulated_time=sim_time,
-        simulated_torque=np.linalg.norm(sim_torque, axis=1),
-        simulated_borg=simulated_borg,
+        agents=tuple(agents),
         zone=zone,
         schedule=schedule,
     )

@@ -39,22 +39,30 @@ def write_report(path: Path, study, rows, checks, errors, comparison, files) -> 
     else:
         lines += ["", "No observed ratings were given (`--ground-truth`), so no RMSE is reported."]
     if comparison is not None:
-        final_rec = float(comparison.recorded_borg[-1])
-        final_sim = float(comparison.simulated_borg[-1])
-        torque_ratio = float(
-            np.median(comparison.simulated_torque) / np.median(comparison.recorded_torque)
-        )
+        recorded = comparison.recorded_torque
         lines += [
             "",
             "## Real motion beside the simulated agent",
             "",
-            "Jang et al.'s Kinect recording through `arm.mocap`, and the agent with that "
-            "participant's anthropometry on the matching task (zone "
-            f"{comparison.zone.height:+.2f} m, {comparison.zone.distance:.2f} m; pointing periods "
+            "Jang et al.'s Kinect recording through `arm.mocap`, and the agent on the matching "
+            f"task (zone {comparison.zone.height:+.2f} m, {comparison.zone.distance:.2f} m; "
+            "pointing periods "
             f"{', '.join(f'{p:.0f}' for p in comparison.schedule.pointing)} s, rests "
-            f"{', '.join(f'{p:.0f}' for p in comparison.schedule.rests)} s): final Borg CR10 "
-            f"{final_rec:.2f} recorded, {final_sim:.2f} simulated; median shoulder torque "
-            f"simulated / recorded = {torque_ratio:.2f}.",
+            f"{', '.join(f'{p:.0f}' for p in comparison.schedule.rests)} s). Final Borg CR10: "
+            f"{float(comparison.recorded_borg[-1]):.2f} recorded.",
+            "",
+        ]
+        lines += [
+            f"- {agent.label}: final Borg CR10 {float(agent.borg[-1]):.2f}; median shoulder "
+            f"torque simulated / recorded = {np.median(agent.torque) / np.median(recorded):.2f}; "
+            f"{np.mean(agent.torque > 100.0):.1%} of the samples above 100 N·m"
+            for agent in comparison.agents
+        ]
+        lines += [
+            "",
+            "The participant (71.1 kg, shorter arms) is outside the population the agent was "
+            "trained on (body mass N(80 kg, 1 kg), the thesis's segment lengths); the thesis's "
+            "average man is inside it.",
         ]
     lines += ["", "## Files", ""] + [f"- `{name}`" for name in files] + [""]
     with atomic_path(path) as tmp:
