@@ -9,9 +9,17 @@ rotations) and elbow flexion, personalised by an :class:`Anthropometry` (de Leva
 from arm import mocap
 from arm._anthropometry import DE_LEVA, Anthropometry, Segment
 from arm._batch import ArmBatch
-from arm._model import JOINTS, Arm, ArmPositions, SegmentState, world_joint_moment
+from arm._model import (
+    ANATOMICAL_LIMITS,
+    JOINTS,
+    Arm,
+    ArmPositions,
+    SegmentState,
+    world_joint_moment,
+)
 
 __all__ = [
+    "ANATOMICAL_LIMITS",
     "DE_LEVA",
     "JOINTS",
     "Anthropometry",

@@ -27,6 +27,20 @@ DEFAULT_DAMPING = 0.05
 #: inertia about the shoulder and 0.2 % of its inertia about the humerus.
 DEFAULT_ARMATURE = 1e-5
 
+#: Joint limits within a person's range of motion, rad, in the order of :data:`JOINTS`:
+#: shoulder flexion -60° (extension) to 180°, abduction -60° to 80°, humeral rotation -90° to
+#: 90°, elbow 0° to 150°. The human model's own limits (flexion ±180°, abduction -60° to 180°,
+#: rotation -90° to 180°) admit a second set of angles for most orientations of the upper arm,
+#: ``(Z + 180°, 180° - X, Y + 180°)``: an arm can hang down with all three shoulder joints
+#: against their stops. Abduction at most 80° excludes that alias (and keeps 10° from the
+#: singularity at 90°); the flexion and rotation ranges are the usual clinical ones
+#: (AAOS: flexion 180°, extension 60°, internal 70° and external rotation 90°).
+ANATOMICAL_LIMITS = (
+    np.radians([-60.0, -60.0, -90.0, 0.0]),
+    np.radians([180.0, 80.0, 90.0, 150.0]),
+)
+JOINT_LIMITS = ("model", "anatomical")
+
 _LIMIT_ITERATIONS = 200
 _LIMIT_TOLERANCE = 1e-13
 
@@ -129,6 +143,10 @@ class Arm:
     armature : float, default 1e-5
         Reflected inertia per joint, kg·m², regularising the Euler-angle singularity at 90°
         abduction (see ``DEFAULT_ARMATURE``). It enters ABA and RNEA alike.
+    joint_limits : {"model", "anatomical"} or (lower, upper), default "model"
+        The human model's joint limits, :data:`ANATOMICAL_LIMITS` (a person's range of
+        motion, without the Euler angles' aliases), or two arrays of 4 angles, rad, each lower
+        below its upper. Limits are stops (:meth:`step`).
 
     Attributes
     ----------
@@ -139,8 +157,8 @@ class Arm:
         Work space of the methods below (one per arm: an arm is not thread-safe).
     anthropometry : Anthropometry
     lower, upper : ndarray, shape (4,)
-        Joint limits, rad: shoulder flexion [-180°, 180°], abduction [-60°, 180°], rotation
-        [-90°, 180°], elbow [0°, 150°] (from the human model).
+        Joint limits, rad; the human model's: shoulder flexion [-180°, 180°], abduction
+        [-60°, 180°], rotation [-90°, 180°], elbow [0°, 150°].
     damping : ndarray, shape (4,)
     mvt : ndarray, shape (4,)
         Torque caps, N·m: shoulder MVT for the three shoulder joints, elbow MVT.
@@ -167,6 +185,7 @@ class Arm:
         *,
         damping=DEFAULT_DAMPING,
         armature: float = DEFAULT_ARMATURE,
+        joint_limits="model",
     ) -> None:
         if anthropometry is None:
             anthropometry = Anthropometry.thesis()
@@ -184,6 +203,10 @@ class Arm:
         self.armature = float(armature)
         self.model = self._build(anthropometry, self.armature)
         self.data = self.model.createData()
+        if not (isinstance(joint_limits, str) and joint_limits == "model"):
+            lower, upper = _joint_limits(joint_limits)
+            self.model.lowerPositionLimit[:] = lower
+            self.model.upperPositionLimit[:] = upper
         self.lower = self.model.lowerPositionLimit.copy()
         self.upper = self.model.upperPositionLimit.copy()
         self.mvt = anthropometry.mvt
@@ -199,7 +222,8 @@ class Arm:
     def __reduce__(self):
         # Rebuild rather than copy: the live references into Data (above) would otherwise
         # point into a detached copy after unpickling.
-        return (_rebuild_arm, (self.anthropometry, self.damping.copy(), self.armature))
+        limits = (self.lower.copy(), self.upper.copy())
+        return (_rebuild_arm, (self.anthropometry, self.damping.copy(), self.armature, limits))
 
     # ------------------------------------------------------------------ construction
 
@@ -576,6 +600,38 @@ class Arm:
         )
 
 
-def _rebuild_arm(anthropometry: Anthropometry, damping: np.ndarray, armature: float) -> Arm:
+def _rebuild_arm(
+    anthropometry: Anthropometry, damping: np.ndarray, armature: float, limits=None
+) -> Arm:
     """Unpickle an :class:`Arm` by building it anew (see ``Arm.__reduce__``)."""
-    return Arm(anthropometry, damping=damping, armature=armature)
+    return Arm(
+        anthropometry,
+        damping=damping,
+        armature=armature,
+        joint_limits="model" if limits is None else limits,
+    )
+
+
+def _joint_limits(value) -> tuple[np.ndarray, np.ndarray]:
+    """``(lower, upper)`` of an :class:`Arm`'s ``joint_limits`` other than "model"."""
+    if isinstance(value, str):
+        if value == "anatomical":
+            return ANATOMICAL_LIMITS[0].copy(), ANATOMICAL_LIMITS[1].copy()
+        raise ValueError(
+            f"joint_limits must be one of {', '.join(JOINT_LIMITS)} or (lower, upper), "
+            f"got {value!r}"
+        )
+    try:
+        lower, upper = (np.array(v, dtype=float).reshape(-1) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"joint_limits must be one of {', '.join(JOINT_LIMITS)} or (lower, upper), "
+            f"got {value!r}"
+        ) from None
+    if lower.shape != (4,) or upper.shape != (4,):
+        raise ValueError("joint_limits (lower, upper) must hold 4 angles each, rad")
+    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and np.all(lower < upper)):
+        raise ValueError(
+            f"joint_limits need finite lower < upper per joint, got {lower} and {upper}"
+        )
+    return lower, upper

@@ -112,6 +112,7 @@ class PointingCore:
         random_initial_fatigue: bool = True,
         lateral_offset: float = 0.0,
         joint_damping: float | None = None,
+        joint_limits: str = "anatomical",
         amplitude: float = AMPLITUDE,
         target_width: float = TARGET_WIDTH,
     ):
@@ -143,6 +144,9 @@ class PointingCore:
         self.sex = sex
         self.random_initial_fatigue = bool(random_initial_fatigue)
         self.lateral_offset = _check_number(lateral_offset, "lateral_offset")
+        if joint_limits not in ("anatomical", "model"):
+            raise ValueError(f"joint_limits must be 'anatomical' or 'model', got {joint_limits!r}")
+        self.joint_limits = joint_limits
         self.joint_damping = (
             None if joint_damping is None else _check_number(joint_damping, "joint_damping", 0)
         )
@@ -247,7 +251,7 @@ class PointingCore:
         arm = self.arms[i]
         if arm is None or self.anthropometry[i] is not anthropometry:
             damping = {} if self.joint_damping is None else {"damping": self.joint_damping}
-            arm = arm_pkg.Arm(anthropometry, **damping)
+            arm = arm_pkg.Arm(anthropometry, joint_limits=self.joint_limits, **damping)
             if self._batch is None:
                 # Rows of environments not reset yet hold this arm too, until their reset.
                 self._batch = arm_pkg.ArmBatch([arm] * self.n)

@@ -194,7 +194,14 @@ class PointingEnv(gym.Env):
         Lateral position (m, +y to the left) of drawn zones' centres.
     joint_damping : float, optional
         Passive viscous damping of every joint, N·m·s/rad (>= 0); default the arm's (0.05:
-        a relaxed arm then swings for about a minute before it hangs still).
+        a relaxed arm then swings for about a minute before it hangs still). The damping is
+        explicit in each 12.5 ms sub-step: above about 0.6 the light humeral rotation of a
+        straight arm oscillates with growing amplitude (1.0 spins it at 40 rad/s).
+    joint_limits : {"anatomical", "model"}, default "anatomical"
+        The arm's joint stops: :data:`arm.ANATOMICAL_LIMITS` (a person's range of motion) or
+        the human model's own. With the model's, whose shoulder angles have a second set for
+        most postures, one in three training seeds learned to hold all three shoulder joints
+        against their stops (flexion and rotation at 180°) and pointed poorly.
     amplitude, target_width : float, default 0.30 and 0.10
         Circle diameter and target diameter, m.
     render_mode : {None, "rgb_array"}
@@ -243,6 +250,7 @@ class PointingEnv(gym.Env):
         random_initial_fatigue: bool = True,
         lateral_offset: float = 0.0,
         joint_damping: float | None = None,
+        joint_limits: str = "anatomical",
         amplitude: float = AMPLITUDE,
         target_width: float = TARGET_WIDTH,
         render_mode: str | None = None,
@@ -266,6 +274,7 @@ class PointingEnv(gym.Env):
             random_initial_fatigue=random_initial_fatigue,
             lateral_offset=lateral_offset,
             joint_damping=joint_damping,
+            joint_limits=joint_limits,
             amplitude=amplitude,
             target_width=target_width,
         )

@@ -301,3 +301,21 @@ def test_invalid_input_raises_and_changes_nothing(arms):
         ArmBatch([arms[0], "arm"])
     with pytest.raises(ValueError, match="index must be an integer"):
         batch[2] = arms[0]
+
+
+def test_anatomical_stops_match_arm_step():
+    arms = [Arm(joint_limits="anatomical"), Arm(Anthropometry.thesis("female"))]
+    batch = ArmBatch(arms)
+    np.testing.assert_array_equal(batch.upper[0], arms[0].upper)
+    rng = np.random.default_rng(6)
+    stops = 0
+    for q, v, tau in random_states(rng, arms, 40):
+        q_new, v_new, _, _ = advance(batch, q, v, tau, 0.0125, 4)
+        for i, arm in enumerate(arms):
+            qi, vi = q[i], v[i]
+            for _ in range(4):
+                qi, vi = arm.step(qi, vi, tau[i], 0.0125)
+            close(q_new[i], qi)
+            close(v_new[i], vi)
+            stops += np.any((qi == arm.lower) | (qi == arm.upper))
+    assert stops > 10

@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from arm import JOINTS, Anthropometry, Arm, world_joint_moment
+from arm import ANATOMICAL_LIMITS, JOINTS, Anthropometry, Arm, world_joint_moment
 
 G = 9.81
 HALF_PI = np.pi / 2
@@ -269,6 +269,9 @@ def test_target_load_splits_each_axis_by_sign(arm):
         (lambda arm: arm.target_load([np.nan, 0.0, 0.0]), "finite"),
         (lambda arm: Arm("tall"), "Anthropometry"),
         (lambda arm: Arm(damping=-1.0), "damping"),
+        (lambda arm: Arm(joint_limits="loose"), "joint_limits"),
+        (lambda arm: Arm(joint_limits=(np.zeros(3), np.ones(3))), "4 angles"),
+        (lambda arm: Arm(joint_limits=(np.ones(4), np.zeros(4))), "lower < upper"),
     ],
 )
 def test_invalid_input_raises(arm, call, message):
@@ -338,3 +341,36 @@ def test_a_pickled_arm_computes_what_the_original_does(arm):
         np.testing.assert_array_equal(copy.shoulder_torque(q, v, a), arm.shoulder_torque(q, v, a))
         for x, y in zip(copy.step(q, v, tau, 0.01), arm.step(q, v, tau, 0.01), strict=True):
             np.testing.assert_array_equal(x, y)
+
+
+def test_the_model_limits_admit_a_second_set_of_shoulder_angles_the_anatomical_do_not(arm):
+    # (Z + 180°, 180° - X, Y + 180°) turns the upper arm the same way: the same elbow, wrist
+    # and fingertip. The human model's limits hold both sets; the anatomical ones only the first.
+    q = np.array([0.3, 0.4, -0.3, 0.5])
+    alias = np.array([q[0] - np.pi, np.pi - q[1], q[2] + np.pi, q[3]])
+    for a, b in zip(arm.positions(q), arm.positions(alias), strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-12)
+    anatomical = Arm(joint_limits="anatomical")
+    for limits, inside in (((arm.lower, arm.upper), True), (ANATOMICAL_LIMITS, False)):
+        lower, upper = limits
+        assert np.all((lower <= q) & (q <= upper))
+        assert bool(np.all((lower <= alias) & (alias <= upper))) is inside
+    np.testing.assert_array_equal(anatomical.lower, ANATOMICAL_LIMITS[0])
+    np.testing.assert_array_equal(anatomical.model.upperPositionLimit, ANATOMICAL_LIMITS[1])
+
+
+def test_anatomical_stops_hold_and_survive_pickling():
+    import pickle
+
+    arm = pickle.loads(pickle.dumps(Arm(joint_limits="anatomical")))
+    np.testing.assert_array_equal(arm.upper, np.radians([180.0, 80.0, 90.0, 150.0]))
+    rng = np.random.default_rng(5)
+    q, v = np.array([0.5, 0.2, 0.1, 0.5]), np.zeros(4)
+    touched = np.zeros(4, bool)
+    for i in range(1500):
+        if i % 25 == 0:
+            tau = arm.mvt * rng.choice([-1.0, 1.0], 4)
+        q, v = arm.step(q, v, tau, 0.01)
+        assert np.all(q >= arm.lower) and np.all(q <= arm.upper)
+        touched |= (q == arm.lower) | (q == arm.upper)
+    assert touched.all()

@@ -293,12 +293,15 @@ def test_zero_action_lets_the_arm_fall_and_settle_hanging():
 
 
 def test_more_joint_damping_settles_the_arm_sooner():
-    env = PointingEnv(joint_damping=1.0)
-    env.reset(seed=0, options={"q": [0.4, 1.2, 0.3, 1.0]})
-    assert np.all(env.arm.damping == 1.0)
-    for _ in range(round(10 / env.dt)):
-        obs, *_ = env.step(np.zeros(4))
-    assert np.abs(obs[9:21]).max() < 0.01
+    speeds = {}
+    for damping in (None, 0.5):
+        env = PointingEnv(joint_damping=damping)
+        env.reset(seed=0, options={"q": [0.4, 1.2, 0.3, 1.0]})
+        for _ in range(round(10 / env.dt)):
+            obs, *_ = env.step(np.zeros(4))
+        speeds[damping] = np.abs(obs[9:21]).max()
+    assert np.all(env.arm.damping == 0.5)
+    assert speeds[0.5] < 0.01 < 1.0 < speeds[None]  # still swinging with the default
 
 
 def test_gravity_compensation_from_rnea_holds_a_pose():
@@ -409,11 +412,27 @@ def test_invalid_options_name_the_option(options, match):
         ({"sex": "x"}, "sex"),
         ({"render_mode": "human"}, "render_mode"),
         ({"fatigue_params": {"F": 1}}, "fatigue_params"),
+        ({"joint_limits": "urdf"}, "joint_limits"),
     ],
 )
 def test_invalid_arguments_name_the_argument(kwargs, match):
     with pytest.raises(ValueError, match=match):
         PointingEnv(**kwargs)
+
+
+def test_arms_have_anatomical_stops_unless_the_model_limits_are_asked_for():
+    import arm
+
+    env = PointingEnv()
+    env.reset(seed=2)
+    rng = np.random.default_rng(0)
+    for _ in range(200):  # flailing at full torque keeps every joint within the range
+        _, _, _, _, info = env.step(rng.choice([-1.0, 1.0], 4).astype(np.float32))
+        assert np.all(info["q"] >= arm.ANATOMICAL_LIMITS[0])
+        assert np.all(info["q"] <= arm.ANATOMICAL_LIMITS[1])
+    model = PointingEnv(joint_limits="model")
+    model.reset(seed=2)
+    np.testing.assert_array_equal(model.unwrapped._core.arms[0].upper, arm.Arm().upper)
 
 
 def test_step_before_reset_raises():
