@@ -81,9 +81,9 @@ for p in range(4):
 # seven targets, and the current one (red, green on a hit). The title gives the time and the
 # most fatigued of the six 3CC-r models. The last frame is from the first rest.
 
-fig, axes = plt.subplots(1, 4, figsize=(12, 3.3))
-for ax, frame in zip(axes, frames, strict=True):
-    ax.imshow(frame[20:470, 10:470])
+fig, axes = plt.subplots(2, 2, figsize=(9, 9))
+for ax, frame in zip(axes.flat, frames, strict=True):
+    ax.imshow(frame[4:470, 10:470])  # the frame's title included
     ax.set_axis_off()
 fig.tight_layout()
 
