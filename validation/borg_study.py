@@ -386,7 +386,7 @@ def _command(args: argparse.Namespace) -> int:
         )
     written.append(save_figure(plot_study(study, truth), args.out / "borg_study.png", dpi=120))
     comparison = None
-    recording = args.recording or _default_recording()
+    recording = args.recording or default_recording()
     if recording is None:
         print(
             "no Jang et al. recording found (../shared/data/jang2017_kinect or --recording): "
@@ -421,7 +421,9 @@ def _command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _default_recording() -> Path | None:
+def default_recording() -> Path | None:
+    """Jang et al.'s Kinect recording in ``../shared/data/jang2017_kinect`` beside the
+    checkout, or None where it is not there (an installed package has no such folder)."""
     path = (
         Path(__file__).resolve().parents[2]
         / "shared"

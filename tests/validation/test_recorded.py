@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from validation.borg_study import _default_recording
+from validation.borg_study import default_recording
 from validation.recorded import compare_with_recording
 
-RECORDING = _default_recording()
+RECORDING = default_recording()
 
 
 @pytest.mark.skipif(RECORDING is None, reason="../shared/data/jang2017_kinect is not there")

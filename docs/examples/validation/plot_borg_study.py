@@ -32,3 +32,28 @@ for check, holds in study.checks().items():
 # pointing period, where Jang et al. collected their ratings. Given observed ratings as a CSV
 # (``condition, period, borg_mean[, borg_min, borg_max]``), ``--ground-truth`` adds them to the
 # figure and reports the RMSE per condition.
+
+# %%
+# Real motion beside the simulated agent
+# --------------------------------------
+# Jang et al. released one participant's Kinect recording. :mod:`arm.mocap` turns it into a
+# shoulder torque and, through the same 3CC-r and Borg mapping, into a rating over time; beside
+# it the agent performs the matching task (the recording's zone, pointing periods and rests),
+# once with the participant's body and once as the thesis's average man. The participant
+# (71.1 kg, short arms) is far outside the population the agent was trained on, and with that
+# body the policy moves jerkily; the average man, inside it, loads the shoulder much as the
+# person did. Neither agent lets its arm hang during the rests (see :doc:`/pointing_agent`), so
+# neither recovers there as the person does.
+
+from validation.borg_study import default_recording
+from validation.recorded import compare_with_recording
+
+recording = default_recording()
+if recording is not None:
+    comparison = compare_with_recording(
+        policy, recording, env_kwargs=policy_env_kwargs(SHIPPED_POLICY), progress=False
+    )
+    comparison.figure()
+    print(f"recorded: final Borg CR10 {comparison.recorded_borg[-1]:.2f}")
+    for agent in comparison.agents:
+        print(f"{agent.label}: final Borg CR10 {agent.borg[-1]:.2f}")
