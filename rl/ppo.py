@@ -140,10 +140,13 @@ class PPOSettings:
     mean distance 0.49 m. The defaults were first chosen on 50 s training episodes that all
     started and ended together; they trained in about 3 minutes but unreliably (hit rates of
     45-87 % over four seeds), pointing well in the protocol's first period and worse after its
-    rests. Two properties of those episodes were the causes, and the environment now avoids
-    both: an update saw all 128 environments in the same phase of their episodes
-    (:class:`rl.PointingVectorEnv` staggers their starts: seed 0 went from 46 % to 100 %), and
-    two of three 50 s episodes never rested (150 s episodes: seed 1 went from 48 % to 99 %).
+    rests. Three properties of the environment were the causes, and it now avoids them: an
+    update saw all 128 environments in the same phase of their episodes
+    (:class:`rl.PointingVectorEnv` staggers their starts: seed 0 went from 46 % to 100 %), two
+    of three 50 s episodes never rested (150 s episodes: seed 1 went from 48 % to 99 %), and
+    the human model's shoulder limits let an agent hang its arm with all three shoulder joints
+    against their stops and point from there (anatomical stops, :data:`arm.ANATOMICAL_LIMITS`:
+    seed 2 went from 29 % to 100 %).
     """
 
     env_id: str = "rl/MidAirPointing-v0"
