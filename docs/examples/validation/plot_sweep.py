@@ -1,0 +1,107 @@
+"""
+The naturalness-accuracy sweep (Fig. 5.3)
+=========================================
+
+The reward of the pointing agent trades accuracy against effort through the fatigue
+tolerance :math:`\\tau_F` of :math:`\\rho_F = \\exp(-E^2/\\tau_F^2)`: a small
+:math:`\\tau_F` punishes every bit of effort, a large one lets the agent hold its arm up
+however it likes. The thesis retrains an agent for each :math:`\\tau_F` from 0 to 0.5 in
+steps of 0.02, for both effort models (3CC-r fatigue and instantaneous torque), and plots
+each agent's median distance to the target and median time to reach it against its
+naturalness :math:`\\eta` (Fig. 5.3).
+
+:func:`validation.sweep.run_sweep` does this, one Ray task per point (``python -m
+validation sweep`` on the command line; ``--address`` sends the points to a cluster). Each
+finished point is saved at once under ``out/points/``, so an interrupted sweep continues
+where it stopped, and a point that fails is retried once and then reported.
+
+Here first a sweep in miniature, run in this process (``backend="local"``) with a training
+budget of two PPO updates, to show the mechanics; then the figure of a real, reduced sweep on
+this project's 2-core machine, shipped with the documentation.
+"""
+
+import tempfile
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+
+from rl import PPOSettings
+from validation.sweep import SweepConfig, plot_sweep, read_sweep_csv, run_sweep
+
+# %%
+# A sweep in miniature
+# --------------------
+# Two values of :math:`\tau_F` with the 3CC-r effort model; a coarse 0.5 s control period
+# and one agent per zone keep each point to a few seconds. These agents have barely started
+# to learn, so their numbers say nothing about the trade-off: they show what a sweep writes.
+
+tiny = PPOSettings(
+    env_kwargs={"dt": 0.5},
+    num_envs=2,
+    num_steps=32,
+    minibatch_size=32,
+    total_steps=128,
+    update_epochs=1,
+)
+config = SweepConfig(tiny, per_zone=1)
+out = Path(tempfile.mkdtemp()) / "sweep"
+result = run_sweep([0.1, 0.3], ["3cc-r"], out=out, config=config, backend="local", progress=False)
+for path in sorted(out.rglob("*")):
+    if path.is_file():
+        print(path.relative_to(out))
+
+# %%
+# ``sweep.csv`` has one row per point: the thesis's measures over the 4 agents (medians over
+# agents, the hit rate pooled), the training and evaluation times, and whether the point is on
+# its effort model's Pareto front.
+
+for row in result.rows:
+    print(
+        f"{row['effort']:>8} tau_F={row['tau_f']:.2f}: eta={row['naturalness']:.3f}, "
+        f"distance={row['distance']:.3f} m, time={row['time_to_reach']:.2f} s, "
+        f"front={row['pareto_distance']}"
+    )
+
+# %%
+# Running the same sweep again trains nothing: both points are found finished (the same
+# happens after a crash or Ctrl-C, for the points saved before it).
+
+again = run_sweep([0.1, 0.3], ["3cc-r"], out=out, config=config, backend="local", progress=False)
+print("trained:", [str(p) for p in again.trained], "skipped:", [str(p) for p in again.skipped])
+
+# %%
+# The real sweep
+# --------------
+# The shipped sweep (``docs/_static/sweep/``) trained every point with the full default PPO
+# budget and evaluated it on the thesis's 20 agents; its CSV records how long each training
+# took. On the left the median distance, on the right the median time to reach, both against
+# :math:`\eta`; filled markers are each effort model's Pareto front: no other point of that
+# model is at least as natural and at least as accurate.
+
+here = Path(__file__).resolve().parent if "__file__" in globals() else Path.cwd()
+shipped = here.parents[1] / "_static" / "sweep" / "sweep.csv"
+rows = read_sweep_csv(shipped)
+fig = plot_sweep(rows, title=f"{rows[0]['total_steps']:,} training steps per point, seed 0")
+hours = sum(r["train_s"] for r in rows) / 3600
+print(f"{len(rows)} points, {hours:.1f} h of training in all")
+plt.show()
+
+# %%
+# What it shows. Every agent of this sweep points: hit rates of 0.99 to 1.00, median distances
+# of 27 to 32 mm and times to reach of 0.13 to 0.15 s, so accuracy hardly depends on
+# :math:`\tau_F` or on the effort model. Naturalness varies more: here the 3CC-r agents are
+# more natural than the instantaneous-effort agents at every :math:`\tau_F`, but no agent
+# reaches the thesis's 3.5-3.9, because they rest with the elbow folded (:doc:`/pointing_agent`).
+# Each point is one training seed, and seeds differ as much as the two models do: the page on
+# the pointing agent compares four seeds at :math:`\tau_F` = 0.1 and 0.18.
+
+import numpy as np
+
+for effort in ("3cc-r", "instantaneous"):
+    mine = [r for r in rows if r["effort"] == effort]
+    eta = [r["naturalness"] for r in mine]
+    hits = [r["hit_rate"] for r in mine]
+    print(
+        f"{effort:>13}: eta median {np.median(eta):.2f} (from {min(eta):.2f} to {max(eta):.2f}), "
+        f"hit rate {min(hits):.2f} to {max(hits):.2f}"
+    )
