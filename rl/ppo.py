@@ -132,16 +132,19 @@ class PPOSettings:
     ``clip_vloss``              yes              no                 returns are normalised
     ``max_grad_norm``           none             0.5                CleanRL's default
     ``normalize_reward``        no               yes                value targets of order one
-    ``total_steps``             1e6              6e6                about 3 minutes at ~30,000
-                                                                    steps/s
+    ``total_steps``             1e6              3e6                about 1.5 minutes at ~33,000
+                                                                    steps/s; 4 of 4 seeds reached
+                                                                    a 100 % hit rate (η 2.83-3.28);
+                                                                    6e6 reached 99-100 % (η
+                                                                    2.38-3.23)
     ==========================  ===============  =================  ==============================
 
-    The thesis's settings learn next to nothing in their 1e6 steps (42 s here): hit rate 3 %,
-    mean distance 0.49 m. The defaults were first chosen on 50 s training episodes that all
-    started and ended together; they trained in about 3 minutes but unreliably (hit rates of
-    45-87 % over four seeds), pointing well in the protocol's first period and worse after its
-    rests. Three properties of the environment were the causes, and it now avoids them: an
-    update saw all 128 environments in the same phase of their episodes
+    The thesis's settings learn next to nothing in their 1e6 steps (44 s here): hit rate 0 %,
+    mean distance 0.47 m. The defaults were first chosen on 50 s training episodes that all
+    started and ended together; they trained in about 3 minutes (6e6 steps) but unreliably
+    (hit rates of 45-87 % over four seeds), pointing well in the protocol's first period and
+    worse after its rests. Three properties of the environment were the causes, and it now
+    avoids them: an update saw all 128 environments in the same phase of their episodes
     (:class:`rl.PointingVectorEnv` staggers their starts: seed 0 went from 46 % to 100 %), two
     of three 50 s episodes never rested (150 s episodes: seed 1 went from 48 % to 99 %), and
     the human model's shoulder limits let an agent hang its arm with all three shoulder joints
@@ -161,7 +164,7 @@ class PPOSettings:
     seed: int = 0
     """Seed of everything random: environments (seed, seed+1, ...), network initialisation,
     action sampling and minibatch shuffling."""
-    total_steps: int = 6_000_000
+    total_steps: int = 3_000_000
     """Environment steps (transitions, all environments together) to train for."""
     num_steps: int = 64
     """Steps per environment in each rollout; an update uses num_envs * num_steps transitions."""

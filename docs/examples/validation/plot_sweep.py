@@ -72,11 +72,12 @@ print("trained:", [str(p) for p in again.trained], "skipped:", [str(p) for p in 
 # %%
 # The real sweep
 # --------------
-# The shipped sweep (``docs/_static/sweep/``) trained every point with the full default PPO
-# budget and evaluated it on the thesis's 20 agents; its CSV records how long each training
-# took. On the left the median distance, on the right the median time to reach, both against
-# :math:`\eta`; filled markers are each effort model's Pareto front: no other point of that
-# model is at least as natural and at least as accurate.
+# The shipped sweep (``docs/_static/sweep/``) trained every point with the default PPO settings
+# for 6 million steps (twice today's default budget) and evaluated it on the thesis's 20
+# agents; its CSV records how long each training took. On the left the median distance, on
+# the right the median time to reach, both against :math:`\eta`; filled markers are each effort
+# model's Pareto front: no other point of that model is at least as natural and at least as
+# accurate.
 
 here = Path(__file__).resolve().parent if "__file__" in globals() else Path.cwd()
 shipped = here.parents[1] / "_static" / "sweep" / "sweep.csv"
