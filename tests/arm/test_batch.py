@@ -106,21 +106,30 @@ def test_free_step_is_pinocchio_aba_with_semi_implicit_euler(arms):
     assert checked > 250
 
 
-def test_substeps_with_joint_stops_match_arm_step(arms):
-    # Four 12.5 ms sub-steps under torques up to the MVT: most of these runs hit a stop.
+def substeps_match_arm_step(arms, states) -> int:
+    """Four 12.5 ms sub-steps of the batch equal four :meth:`Arm.step` calls per arm; returns
+    how many of the runs ended at a stop."""
     batch = ArmBatch(arms)
-    rng = np.random.default_rng(2)
     stops = 0
-    for singular in (False, True):
-        for q, v, tau in random_states(rng, arms, 40, singular):
-            q_new, v_new, _, _ = advance(batch, q, v, tau, 0.0125, 4)
-            for i, arm in enumerate(arms):
-                qi, vi = q[i], v[i]
-                for _ in range(4):
-                    qi, vi = arm.step(qi, vi, tau[i], 0.0125)
-                close(q_new[i], qi)
-                close(v_new[i], vi)
-                stops += np.any((qi == arm.lower) | (qi == arm.upper))
+    for q, v, tau in states:
+        q_new, v_new, _, _ = advance(batch, q, v, tau, 0.0125, 4)
+        for i, arm in enumerate(arms):
+            qi, vi = q[i], v[i]
+            for _ in range(4):
+                qi, vi = arm.step(qi, vi, tau[i], 0.0125)
+            close(q_new[i], qi)
+            close(v_new[i], vi)
+            stops += np.any((qi == arm.lower) | (qi == arm.upper))
+    return stops
+
+
+def test_substeps_with_joint_stops_match_arm_step(arms):
+    # Under torques up to the MVT most of these runs hit a stop.
+    rng = np.random.default_rng(2)
+    stops = sum(
+        substeps_match_arm_step(arms, random_states(rng, arms, 40, singular))
+        for singular in (False, True)
+    )
     assert stops > 100
 
 
@@ -305,17 +314,6 @@ def test_invalid_input_raises_and_changes_nothing(arms):
 
 def test_anatomical_stops_match_arm_step():
     arms = [Arm(joint_limits="anatomical"), Arm(Anthropometry.thesis("female"))]
-    batch = ArmBatch(arms)
-    np.testing.assert_array_equal(batch.upper[0], arms[0].upper)
+    np.testing.assert_array_equal(ArmBatch(arms).upper[0], arms[0].upper)
     rng = np.random.default_rng(6)
-    stops = 0
-    for q, v, tau in random_states(rng, arms, 40):
-        q_new, v_new, _, _ = advance(batch, q, v, tau, 0.0125, 4)
-        for i, arm in enumerate(arms):
-            qi, vi = q[i], v[i]
-            for _ in range(4):
-                qi, vi = arm.step(qi, vi, tau[i], 0.0125)
-            close(q_new[i], qi)
-            close(v_new[i], vi)
-            stops += np.any((qi == arm.lower) | (qi == arm.upper))
-    assert stops > 10
+    assert substeps_match_arm_step(arms, random_states(rng, arms, 40)) > 10

@@ -210,7 +210,9 @@ def test_unactuated_undamped_swing_conserves_energy_to_first_order(person):
     assert 1.8 < coarse / fine < 2.2
 
 
-def test_limits_hold_under_maximal_torques(arm):
+@pytest.mark.parametrize("joint_limits", ["model", "anatomical"])
+def test_limits_hold_under_maximal_torques(person, joint_limits):
+    arm = Arm(person, joint_limits=joint_limits)
     rng = np.random.default_rng(4)
     q, v = np.array([0.5, 0.2, 0.1, 0.5]), np.zeros(4)
     touched = np.zeros(4, bool)
@@ -359,18 +361,9 @@ def test_the_model_limits_admit_a_second_set_of_shoulder_angles_the_anatomical_d
     np.testing.assert_array_equal(anatomical.model.upperPositionLimit, ANATOMICAL_LIMITS[1])
 
 
-def test_anatomical_stops_hold_and_survive_pickling():
+def test_anatomical_stops_survive_pickling():
     import pickle
 
     arm = pickle.loads(pickle.dumps(Arm(joint_limits="anatomical")))
+    np.testing.assert_array_equal(arm.lower, np.radians([-60.0, -60.0, -90.0, 0.0]))
     np.testing.assert_array_equal(arm.upper, np.radians([180.0, 80.0, 90.0, 150.0]))
-    rng = np.random.default_rng(5)
-    q, v = np.array([0.5, 0.2, 0.1, 0.5]), np.zeros(4)
-    touched = np.zeros(4, bool)
-    for i in range(1500):
-        if i % 25 == 0:
-            tau = arm.mvt * rng.choice([-1.0, 1.0], 4)
-        q, v = arm.step(q, v, tau, 0.01)
-        assert np.all(q >= arm.lower) and np.all(q <= arm.upper)
-        touched |= (q == arm.lower) | (q == arm.upper)
-    assert touched.all()
