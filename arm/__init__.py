@@ -11,6 +11,7 @@ from arm._anthropometry import DE_LEVA, Anthropometry, Segment
 from arm._batch import ArmBatch
 from arm._model import (
     ANATOMICAL_LIMITS,
+    JOINT_LIMITS,
     JOINTS,
     Arm,
     ArmPositions,
@@ -22,6 +23,7 @@ __all__ = [
     "ANATOMICAL_LIMITS",
     "DE_LEVA",
     "JOINTS",
+    "JOINT_LIMITS",
     "Anthropometry",
     "Arm",
     "ArmBatch",

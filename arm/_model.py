@@ -39,6 +39,7 @@ ANATOMICAL_LIMITS = (
     np.radians([-60.0, -60.0, -90.0, 0.0]),
     np.radians([180.0, 80.0, 90.0, 150.0]),
 )
+#: Names an :class:`Arm` accepts for ``joint_limits`` (besides explicit ``(lower, upper)``).
 JOINT_LIMITS = ("model", "anatomical")
 
 _LIMIT_ITERATIONS = 200
@@ -203,10 +204,9 @@ class Arm:
         self.armature = float(armature)
         self.model = self._build(anthropometry, self.armature)
         self.data = self.model.createData()
-        if not (isinstance(joint_limits, str) and joint_limits == "model"):
-            lower, upper = _joint_limits(joint_limits)
-            self.model.lowerPositionLimit[:] = lower
-            self.model.upperPositionLimit[:] = upper
+        lower, upper = _joint_limits(joint_limits, self.model)
+        self.model.lowerPositionLimit[:] = lower
+        self.model.upperPositionLimit[:] = upper
         self.lower = self.model.lowerPositionLimit.copy()
         self.upper = self.model.upperPositionLimit.copy()
         self.mvt = anthropometry.mvt
@@ -612,18 +612,19 @@ def _rebuild_arm(
     )
 
 
-def _joint_limits(value) -> tuple[np.ndarray, np.ndarray]:
-    """``(lower, upper)`` of an :class:`Arm`'s ``joint_limits`` other than "model"."""
-    if isinstance(value, str):
-        if value == "anatomical":
-            return ANATOMICAL_LIMITS[0].copy(), ANATOMICAL_LIMITS[1].copy()
-        raise ValueError(
-            f"joint_limits must be one of {', '.join(JOINT_LIMITS)} or (lower, upper), "
-            f"got {value!r}"
-        )
+def _joint_limits(value, model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+    """``(lower, upper)`` of an :class:`Arm`'s ``joint_limits`` (`model`'s own for "model")."""
+    named = {
+        "model": (model.lowerPositionLimit, model.upperPositionLimit),
+        "anatomical": ANATOMICAL_LIMITS,
+    }
     try:
-        lower, upper = (np.array(v, dtype=float).reshape(-1) for v in value)
-    except (TypeError, ValueError):
+        if isinstance(value, str):
+            lower, upper = named[value]
+        else:
+            lower, upper = value
+        lower, upper = (np.array(v, dtype=float).reshape(-1) for v in (lower, upper))
+    except (KeyError, TypeError, ValueError):
         raise ValueError(
             f"joint_limits must be one of {', '.join(JOINT_LIMITS)} or (lower, upper), "
             f"got {value!r}"

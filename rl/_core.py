@@ -144,8 +144,11 @@ class PointingCore:
         self.sex = sex
         self.random_initial_fatigue = bool(random_initial_fatigue)
         self.lateral_offset = _check_number(lateral_offset, "lateral_offset")
-        if joint_limits not in ("anatomical", "model"):
-            raise ValueError(f"joint_limits must be 'anatomical' or 'model', got {joint_limits!r}")
+        if not (isinstance(joint_limits, str) and joint_limits in arm_pkg.JOINT_LIMITS):
+            raise ValueError(
+                f"joint_limits must be one of {', '.join(arm_pkg.JOINT_LIMITS)}, "
+                f"got {joint_limits!r}"
+            )
         self.joint_limits = joint_limits
         self.joint_damping = (
             None if joint_damping is None else _check_number(joint_damping, "joint_damping", 0)
