@@ -87,12 +87,14 @@ def matching_task(t, shoulder, hand) -> tuple[Zone, Schedule, float]:
 
 @dataclass(frozen=True)
 class SimulatedAgent:
-    """The agent on the matching task: shoulder torque norm (N·m) and Borg CR10 over time (s)."""
+    """The agent on the matching task: shoulder torque norm (N·m) and Borg CR10 over time (s),
+    and the body's shoulder MVT (N·m)."""
 
     label: str
     time: np.ndarray
     torque: np.ndarray
     borg: np.ndarray
+    shoulder_mvt: float
 
 
 @dataclass(frozen=True)
@@ -174,7 +176,8 @@ def compare_with_recording(
         sim_time = start + np.concatenate([[0.0], run.time])
         sim_torque = np.vstack([run.record.shoulder_torque, run.record.shoulder_torque[-1:]])
         _, borg = borg_from_torque(sim_time, sim_torque, body.shoulder_mvt, params, slope)
-        agents.append(SimulatedAgent(label, sim_time, np.linalg.norm(sim_torque, axis=1), borg))
+        norm = np.linalg.norm(sim_torque, axis=1)
+        agents.append(SimulatedAgent(label, sim_time, norm, borg, float(body.shoulder_mvt)))
     return RecordedComparison(
         recorded_time=t,
         recorded_torque=np.linalg.norm(torque, axis=1),

@@ -6,7 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from arm import Anthropometry
 from threecc._io import atomic_path
+from validation.recorded import PARTICIPANT
 
 
 def write_report(path: Path, study, rows, checks, errors, comparison, files) -> Path:
@@ -55,14 +57,18 @@ def write_report(path: Path, study, rows, checks, errors, comparison, files) -> 
         lines += [
             f"- {agent.label}: final Borg CR10 {float(agent.borg[-1]):.2f}; median shoulder "
             f"torque simulated / recorded = {np.median(agent.torque) / np.median(recorded):.2f}; "
-            f"{np.mean(agent.torque > 100.0):.1%} of the samples above 100 N·m"
+            f"{np.mean(agent.torque > agent.shoulder_mvt):.1%} of the samples above its "
+            f"shoulder MVT ({agent.shoulder_mvt:.1f} N·m)"
             for agent in comparison.agents
         ]
+        average = Anthropometry.thesis("male")
         lines += [
             "",
-            "The participant (71.1 kg, shorter arms) is outside the population the agent was "
-            "trained on (body mass N(80 kg, 1 kg), the thesis's segment lengths); the thesis's "
-            "average man is inside it.",
+            f"The participant ({PARTICIPANT['body_mass']} kg, upper arm {PARTICIPANT['upper_arm']} "
+            f"m, lower arm {PARTICIPANT['lower_arm']} m) is outside the population the agent was "
+            f"trained on (body mass N({average.body_mass:g} kg, 1 kg), upper arm "
+            f"{average.upper_arm.length:g} m, lower arm {average.lower_arm.length:g} m); the "
+            "thesis's average man is inside it.",
         ]
     lines += ["", "## Files", ""] + [f"- `{name}`" for name in files] + [""]
     with atomic_path(path) as tmp:

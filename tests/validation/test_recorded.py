@@ -20,6 +20,7 @@ def test_relaxed_agents_beside_the_recording():
         "simulated agent, the participant's body",
         "simulated agent, the thesis's average man",
     ]
+    assert [a.shoulder_mvt for a in comparison.agents] == [57.2, 54.9]  # participant, thesis
     schedule = comparison.schedule
     assert len(schedule.pointing) == 4 and len(schedule.rests) == 3
     assert 0.3 < comparison.zone.distance < 0.7 and abs(comparison.zone.height) < 0.2
