@@ -195,8 +195,9 @@ class PointingEnv(gym.Env):
     joint_damping : float, optional
         Passive viscous damping of every joint, N·m·s/rad (>= 0); default the arm's (0.05:
         a relaxed arm then swings for about a minute before it hangs still). The damping is
-        explicit in each 12.5 ms sub-step: above about 0.6 the light humeral rotation of a
-        straight arm oscillates with growing amplitude (1.0 spins it at 40 rad/s).
+        explicit in each 12.5 ms sub-step: from about 0.7 the light humeral rotation of a
+        straight arm oscillates with growing amplitude (a falling arm reaches 100 rad/s at
+        0.7, 290 rad/s at 1.0; 4 rad/s at 0.6).
     joint_limits : {"anatomical", "model"}, default "anatomical"
         The arm's joint stops: :data:`arm.ANATOMICAL_LIMITS` (a person's range of motion) or
         the human model's own. With the model's, whose shoulder angles have a second set for
