@@ -35,6 +35,7 @@ from rl._task import (
 )
 from threecc import _kernels as threecc_kernels
 from threecc._model import model_constants
+from threecc._simulate import _step_error
 
 EFFORTS = {"3cc-r": K.EFFORT_3CCR, "instantaneous": K.EFFORT_INSTANTANEOUS}
 #: τ_F when not given: the thesis's best for 3CC-r, and the middle of its sweet spot
@@ -166,7 +167,7 @@ class PointingCore:
         # The six 3CC-r models of every arm as flat (n * 6,) arrays, stepped in place by
         # threecc's kernel (see step), with the step length of each.
         self._fatigue = threecc.State(np.zeros(6 * n), np.zeros(6 * n), np.full(6 * n, 100.0))
-        self._fatigue_dt = np.full(6 * n, self.dt)
+        self._fatigue_dt = np.array([self.dt])  # the kernel's form of one dt for all
         self.torque = np.zeros((n, 3))
         self.load = np.zeros((n, 6))
         self.segments = np.zeros((n, 21))  # arm.Arm.observe of every arm
@@ -465,9 +466,8 @@ class PointingCore:
         )
         if status != threecc_kernels.OK:
             raise ValueError(
-                f"threecc step failed (status {status}) for arm {bad // 6}, model {bad % 6}: "
-                f"load {self._load_flat[bad]!r} %MVC, state "
-                f"{(MA[bad], MF[bad], MR[bad])!r}"
+                f"fatigue of arm {bad // 6}, model {bad % 6}: "
+                + _step_error(status, MA[bad], MF[bad], MR[bad], self._load_flat[bad], self.dt)
             )
         # The reward is for the target shown during the step, the one the agent acted on.
         low = K.finish(
