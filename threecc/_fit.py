@@ -34,6 +34,8 @@ MODEL_PARAMETERS = ("F", "R", "r", "LD", "LR")
 #: What an observation can be: a Borg CR10 rating or one compartment, %MVC.
 OBSERVABLES = ("borg", "MF", "MA", "MR")
 BACKENDS = ("scipy", "casadi")
+#: Hessians of the CasADi/IPOPT backend.
+HESSIANS = ("exact", "gauss-newton")
 
 #: Default search box of each parameter (rates and gains in 1/s, slope in Borg units per %MVC).
 DEFAULT_BOUNDS = {
@@ -691,8 +693,8 @@ def fit(
             f"backend='casadi' supports method 'exact' or 'euler', got {method!r} "
             "(use backend='scipy' for the numerical integrators)"
         )
-    if hessian not in ("exact", "gauss-newton"):
-        raise ValueError(f"hessian must be 'exact' or 'gauss-newton', got {hessian!r}")
+    if hessian not in HESSIANS:
+        raise ValueError(f"hessian must be one of {', '.join(HESSIANS)}, got {hessian!r}")
     if not (isinstance(confidence, (int, float)) and 0.0 < confidence < 1.0):
         raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):

@@ -44,7 +44,6 @@ from threecc._fit import MODEL_PARAMETERS, _Outcome, _Problem
 from threecc._model import DRIVE, LIMITED, RELAX, coefficients
 
 #: Hessians the CasADi backend can give IPOPT.
-HESSIANS = ("exact", "gauss-newton")
 # Largest difference (%MVC) between the CasADi trajectory and the package's simulation at the
 # optimum that still counts as the same model: rounding over 10^5 steps stays far below it.
 _AGREEMENT = 1e-7

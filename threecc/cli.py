@@ -510,7 +510,7 @@ def _add_model_options(parser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``threecc`` tool."""
-    from threecc._fit import BACKENDS
+    from threecc._fit import BACKENDS, HESSIANS
     from threecc._simulate import METHODS
 
     parser = _Parser(
@@ -550,7 +550,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fit.add_argument(
         "--hessian",
-        choices=("exact", "gauss-newton"),
+        choices=HESSIANS,
         default="exact",
         help="Hessian the casadi backend gives IPOPT (default: %(default)s)",
     )
