@@ -15,6 +15,7 @@ first: on a shared 2-core machine other processes change every figure.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tempfile
 import time
@@ -120,7 +121,7 @@ def bench_update():
 
 def bench_checkpoint():
     settings = PPOSettings(env_kwargs=ENV_KWARGS)
-    settings = PPOSettings(**{**settings.to_dict(), "total_steps": 4 * settings.batch_size})
+    settings = dataclasses.replace(settings, total_steps=4 * settings.batch_size)
     agent = PPO(None, settings)
     agent.iterate()
     t_update = best(agent.iterate, repeat=2)

@@ -300,16 +300,17 @@ def _train_and_evaluate(point: SweepPoint, config: SweepConfig, settings, run_di
         "train_s": float(metrics[-1]["time_s"]) if metrics else 0.0,
         "eval_s": eval_s,
         "host": socket.gethostname(),
-        "git_revision": _run_info(run_dir).get("git_revision"),
+        "git_revision": _git_revision(files.get("run.json")),
         "files": files,
     }
 
 
-def _run_info(run_dir: Path) -> dict:
+def _git_revision(run_json: bytes | None) -> str | None:
+    """The training's revision from the bytes of its ``run.json`` (None if absent or unreadable)."""
     try:
-        return dict(json.loads((run_dir / "run.json").read_text()))
-    except (OSError, ValueError, TypeError):
-        return {}
+        return json.loads(run_json).get("git_revision")
+    except (TypeError, ValueError, AttributeError):
+        return None
 
 
 PointFunction = Callable[[SweepPoint, SweepConfig, str], dict]

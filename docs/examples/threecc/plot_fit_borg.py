@@ -88,11 +88,11 @@ fig, axes = plt.subplots(
 for i, (rec, colour) in enumerate(zip(recordings, ["C0", "C1"], strict=True)):
     ax = axes[i]
     t = np.linspace(rec.t[0], rec.t[-1], 600)
+    grid = np.union1d(rec.t, t)  # the load's steps and the plotted times
+    load = rec.load[np.searchsorted(rec.t, grid, side="right") - 1]
     band = []
     for draw in np.exp(draws):
         params = truth.replace(**dict(zip(result.free, draw, strict=True)))
-        grid = np.union1d(rec.t, t)
-        load = rec.load[np.searchsorted(rec.t, grid, side="right") - 1]
         band.append(slope * simulate(grid, load, params).MF[np.searchsorted(grid, t)])
     low, high = np.percentile(band, [2.5, 97.5], axis=0)
     ax.fill_between(t, low, high, color=colour, alpha=0.3, lw=0, label="95 % band")
