@@ -22,7 +22,6 @@ from arm.mocap import fatigue_from_torque
 from rl import Schedule
 from validation.protocol import (
     CONDITIONS,
-    SHIPPED_POLICY,
     ZONES,
     Policy,
     draw_subjects,
@@ -300,11 +299,9 @@ def plot_study(study: BorgStudy, truth: list[dict] | None = None):
 
 def add_parser(commands) -> None:
     parser = commands.add_parser("borg-study", help="predict Borg CR10 in Jang et al.'s conditions")
-    parser.add_argument(
-        "--policy",
-        default=str(SHIPPED_POLICY),
-        help="run folder or policy file of rl.train (default: the shipped policy)",
-    )
+    from validation.cli import add_policy_argument
+
+    add_policy_argument(parser)
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     parser.add_argument(
         "--ground-truth", type=Path, help="CSV: condition, period, borg_mean[, borg_min, borg_max]"

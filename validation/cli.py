@@ -81,16 +81,21 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_policy_argument(parser: argparse.ArgumentParser) -> None:
+    """``--policy``, defaulting to the shipped policy (evaluate and borg-study)."""
+    parser.add_argument(
+        "--policy",
+        default=str(SHIPPED_POLICY),
+        help="run folder or policy file of rl.train (default: the shipped policy)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m validation", description=__doc__.split("\n")[0])
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     ev = commands.add_parser("evaluate", help="the thesis's measures of a policy in four zones")
-    ev.add_argument(
-        "--policy",
-        default=str(SHIPPED_POLICY),
-        help="run folder or policy file of rl.train (default: the shipped policy)",
-    )
+    add_policy_argument(ev)
     ev.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     ev.add_argument("--per-zone", type=int, default=5, help="subjects per zone (default 5)")
     ev.add_argument("--seed", type=int, default=2020, help="seed of the subjects")

@@ -11,12 +11,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import torch
 from tqdm.auto import tqdm
 
 import rl
 from arm import Anthropometry
 from rl import PointingVectorEnv, Schedule, Zone
+from rl.ppo import _torch_threads
 from validation.metrics import Record
 
 #: The four interaction zones of the evaluation, inside the training ranges (height -0.40 to
@@ -129,14 +129,12 @@ def run_protocol(
     obs, _ = envs.reset(seed=seed, options=options)
     # A forward pass of a small MLP on a few dozen observations takes microseconds on one
     # thread; torch's intra-op threads on a busy 2-core machine make it milliseconds.
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
     try:
-        columns, positions = _rollout(
-            policy, envs, obs, n, n_steps, f"{zone_name} {group_name}", progress
-        )
+        with _torch_threads(1):
+            columns, positions = _rollout(
+                policy, envs, obs, n, n_steps, f"{zone_name} {group_name}", progress
+            )
     finally:
-        torch.set_num_threads(threads)
         envs.close()
 
     stacked = {k: np.stack(v, axis=1) for k, v in columns.items()}
