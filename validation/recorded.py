@@ -118,8 +118,9 @@ class RecordedComparison:
         top.plot(
             self.recorded_time,
             self.recorded_torque,
-            lw=0.6,
-            color="tab:gray",
+            lw=0.8,
+            color="0.15",
+            zorder=3,  # on top: the agents' denser traces would hide it
             label="recorded person (Kinect, arm.mocap)",
         )
         colors = ("tab:blue", "tab:orange")
@@ -134,7 +135,7 @@ class RecordedComparison:
         )
         top.legend(fontsize="small", loc="upper right")
         top.grid(alpha=0.3)
-        bottom.plot(self.recorded_time, self.recorded_borg, color="tab:gray", label="recorded")
+        bottom.plot(self.recorded_time, self.recorded_borg, color="0.15", label="recorded")
         for agent, color in zip(self.agents, colors, strict=False):
             bottom.plot(agent.time, agent.borg, color=color, label=agent.label)
         bottom.set(xlabel="time (s)", ylabel="Borg CR10 (3CC-r)")
