@@ -63,7 +63,11 @@ def angles(record):
 # policy never learned to start pointing from a swinging arm.
 
 fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True, layout="constrained")
-for (label, result), color in zip(runs.items(), ("tab:blue", "tab:orange"), strict=True):
+# The relaxed agent is drawn first: until the first rest the two are the same agent, and the
+# shipped policy's line then lies on top of it.
+for (label, result), color in reversed(
+    list(zip(runs.items(), ("tab:blue", "tab:orange"), strict=True))
+):
     run = result[0]
     flexion, arm_angle = angles(run.record)
     keep = run.time <= 120.0
@@ -84,7 +88,7 @@ for ax in axes:
     ax.grid(alpha=0.3)
 axes[0].set(ylabel="elbow flexion (°)", ylim=(-5, 185))
 axes[1].set(ylabel="upper arm from down (°)", xlabel="time (s)", ylim=(-5, 185))
-axes[0].legend(fontsize="small", loc="upper right")
+fig.legend(*axes[0].get_legend_handles_labels(), loc="outside upper center", ncols=3)
 plt.show()
 
 # %%
