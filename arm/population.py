@@ -263,6 +263,12 @@ class Draw:
         x = self.low if self.low == self.high else rng.uniform(self.low, self.high)
         return float(norm.ppf(x / 100.0, *reference)) if self.percentile else float(x)
 
+    def range(self, reference: tuple[float, float]) -> tuple[float, float]:
+        """The lowest and highest value :meth:`sample` can give, in the quantity's unit."""
+        if not self.percentile:
+            return (float(self.low), float(self.high))
+        return tuple(float(norm.ppf(x / 100.0, *reference)) for x in (self.low, self.high))
+
 
 @dataclass(frozen=True)
 class PopulationSpec:
@@ -291,20 +297,92 @@ class PopulationSpec:
         n = _count(self.n, "n")
         rng = np.random.default_rng(_seed(self.seed))
         n_male = round(male * n)
-        out = []
-        for k, sex in enumerate(["male"] * n_male + ["female"] * (n - n_male)):
-            stature = self.stature.sample(rng, STATURE[sex])
-            mass = self.mass.sample(rng, BODY_MASS[sex])
-            if not (1.0 <= stature <= 2.5 and 30.0 <= mass <= 200.0):
-                raise ValueError(
-                    f"person {k + 1}: stature {stature:.2f} m or body mass {mass:.0f} kg outside "
-                    "1.0 to 2.5 m and 30 to 200 kg; narrow the ranges"
-                )
-            shoulder = rng.normal(*THESIS_SHOULDER_MVT[sex])
-            elbow = shoulder + rng.uniform(*THESIS_ELBOW_OFFSET)
-            label = f"p{k + 1:02d} ({sex}, {stature:.2f} m, {mass:.0f} kg)"
-            out.append(from_stature(sex, stature, mass, shoulder, elbow, label=label))
-        return out
+        sexes = ["male"] * n_male + ["female"] * (n - n_male)
+        return [self._person(rng, sex, f"p{k + 1:02d}", k + 1) for k, sex in enumerate(sexes)]
+
+    def sample_person(self, rng: np.random.Generator, sex: str | None = None) -> Person:
+        """One person drawn from `rng`: the sex (men with probability `male`), then as
+        :meth:`people` draws each person. `n` and `seed` play no part.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+        sex : {None, "male", "female"}
+            Given: no sex is drawn.
+
+        Examples
+        --------
+        >>> spec = body_distribution("male:1,stature=1.70-1.80,mass=70")
+        >>> p = spec.sample_person(np.random.default_rng(0))
+        >>> p.anthropometry.sex, 1.70 <= p.stature <= 1.80, p.anthropometry.body_mass
+        ('male', True, 70.0)
+        """
+        if sex is None:
+            male = _number(self.male, "male", 0.0, 1.0, "(fraction)")
+            sex = "male" if rng.random() < male else "female"
+        elif sex not in SEXES:
+            raise ValueError(f"sex: must be one of {SEXES}, got {sex!r}")
+        return self._person(rng, sex, "drawn", 0)
+
+    def _person(self, rng: np.random.Generator, sex: str, label: str, number: int) -> Person:
+        stature = self.stature.sample(rng, STATURE[sex])
+        mass = self.mass.sample(rng, BODY_MASS[sex])
+        if not (1.0 <= stature <= 2.5 and 30.0 <= mass <= 200.0):
+            who = f"person {number}" if number else "a drawn person"
+            raise ValueError(
+                f"{who}: stature {stature:.2f} m or body mass {mass:.0f} kg outside "
+                "1.0 to 2.5 m and 30 to 200 kg; narrow the ranges"
+            )
+        shoulder = rng.normal(*THESIS_SHOULDER_MVT[sex])
+        elbow = shoulder + rng.uniform(*THESIS_ELBOW_OFFSET)
+        label = f"{label} ({sex}, {stature:.2f} m, {mass:.0f} kg)"
+        return from_stature(sex, stature, mass, shoulder, elbow, label=label)
+
+    def ranges(self, sex: str) -> dict[str, tuple[float, float]]:
+        """The range of stature (m) and body mass (kg) this spec draws people of `sex` from.
+
+        Examples
+        --------
+        >>> body_distribution("male:0.5,stature=1.60-1.90,mass=p50").ranges("male")
+        {'stature': (1.6, 1.9), 'body_mass': (85.5, 85.5)}
+        """
+        return {
+            "stature": self.stature.range(STATURE[sex]),
+            "body_mass": self.mass.range(BODY_MASS[sex]),
+        }
+
+
+def body_distribution(spec: str) -> PopulationSpec:
+    """The distribution of a sampled-population spec without its count and seed.
+
+    This is how a training environment states the bodies it draws, one per episode
+    (``rl.PointingEnv(bodies=...)``): ``male:F,stature=...,mass=...`` as in the module
+    docstring, without ``n`` and ``seed`` (the episode's generator draws).
+
+    Raises
+    ------
+    ValueError
+        For any other spec, naming what is allowed.
+
+    Examples
+    --------
+    >>> body_distribution("male:0.5,stature=p5-p95").mass
+    Draw(low=5.0, high=95.0, percentile=True)
+    """
+    if not isinstance(spec, str):
+        raise ValueError(
+            f"bodies: must be a spec string 'male:F,stature=...,mass=...', got {spec!r}"
+        )
+    head, _, rest = spec.strip().partition(",")
+    kind, colon, value = head.partition(":")
+    fields = _fields(rest, spec)
+    if kind != "male" or not colon or set(fields) - {"stature", "mass"}:
+        raise ValueError(
+            f"bodies: {spec!r} is not a distribution of bodies; use "
+            "'male:F,stature=...,mass=...' (fraction of men F, stature and mass as percentiles "
+            "p5-p95 or values 1.60-1.90; no n or seed)"
+        )
+    return _population_spec(spec, value, fields)
 
 
 def parse_population(spec: str) -> list[Person]:
@@ -364,18 +442,12 @@ def _parse_part(part: str) -> list[Person]:
                 f"population {part!r}: unknown field(s) {sorted(unknown)}; allowed: stature, "
                 "mass, n, seed"
             )
-        try:
-            male = float(value)
-        except ValueError:
-            raise ValueError(
-                f"population {part!r}: male: must be a fraction 0 to 1, got {value!r}"
-            ) from None
-        spec = PopulationSpec(
-            male=_number(male, f"population {part!r}: male", 0.0, 1.0, "(fraction)"),
-            stature=Draw.parse(fields.get("stature", "p5-p95"), f"population {part!r}: stature"),
-            mass=Draw.parse(fields.get("mass", "p5-p95"), f"population {part!r}: mass"),
-            n=_integer(fields.get("n", "24"), f"population {part!r}: n"),
-            seed=_integer(fields.get("seed", "0"), f"population {part!r}: seed"),
+        spec = _population_spec(
+            part,
+            value,
+            fields,
+            n=_integer(fields.pop("n", "24"), f"population {part!r}: n"),
+            seed=_integer(fields.pop("seed", "0"), f"population {part!r}: seed"),
         )
         try:
             return spec.people()
@@ -384,6 +456,22 @@ def _parse_part(part: str) -> list[Person]:
     raise ValueError(
         f"population: unknown spec {part!r}; use thesis:N, {', '.join(NAMED_PEOPLE)}, "
         "male:F,stature=...,mass=...,n=N,seed=S or a .json file"
+    )
+
+
+def _population_spec(part: str, male: str, fields: dict[str, str], **counts) -> PopulationSpec:
+    """A PopulationSpec from the fraction of men and the stature and mass fields of `part`."""
+    try:
+        fraction = float(male)
+    except ValueError:
+        raise ValueError(
+            f"population {part!r}: male: must be a fraction 0 to 1, got {male!r}"
+        ) from None
+    return PopulationSpec(
+        male=_number(fraction, f"population {part!r}: male", 0.0, 1.0, "(fraction)"),
+        stature=Draw.parse(fields.get("stature", "p5-p95"), f"population {part!r}: stature"),
+        mass=Draw.parse(fields.get("mass", "p5-p95"), f"population {part!r}: mass"),
+        **counts,
     )
 
 

@@ -20,12 +20,16 @@ import pinocchio as pin
 
 import arm as arm_pkg
 import threecc
+from arm import population
 from rl import _kernels as K
 from rl._task import (
     AMPLITUDE,
     N_TARGETS,
+    REACH_MARGIN,
     TARGET_WIDTH,
+    TRAIN_DISTANCE,
     TRAIN_FATIGUE_DURATION,
+    TRAIN_HEIGHT,
     TRAIN_SWITCH_TIME,
     Schedule,
     Zone,
@@ -115,6 +119,8 @@ MODELS: dict[str, dict[str, float]] = {
 }
 #: Standard normals drawn at once per environment for the motor noise (8 per control step).
 _NOISE_BLOCK = 256
+# Draws of a zone before `within_reach` gives up on a body (a fit is rarely missed twice).
+_REACH_TRIES = 1000
 
 
 def _check_number(value, name, low=None, high=None, *, low_open=False):
@@ -134,16 +140,18 @@ def _check_number(value, name, low=None, high=None, *, low_open=False):
     return x
 
 
-def _number_or_range(value, name):
-    """A positive length, or a ``(low, high)`` range of them (drawn per episode), m."""
+def _number_or_range(value, name, *, signed=False):
+    """A positive length (any finite one with `signed`), or a ``(low, high)`` range of them
+    (drawn per episode), m."""
+    low = None if signed else 0
     if isinstance(value, (tuple, list)):
         if len(value) != 2:
             raise ValueError(f"{name} must be a number or a (low, high) pair (m), got {value!r}")
-        low, high = (_check_number(v, name, 0, low_open=True) for v in value)
-        if low > high:
+        lo, hi = (_check_number(v, name, low, low_open=not signed) for v in value)
+        if lo > hi:
             raise ValueError(f"{name} range must have low <= high, got {value!r}")
-        return (low, high)
-    return _check_number(value, name, 0, low_open=True)
+        return (lo, hi)
+    return _check_number(value, name, low, low_open=not signed)
 
 
 def _draw(rng, value, *, log=False):
@@ -216,7 +224,11 @@ class PointingCore:
         fatigue_params: threecc.Params | None = None,
         sex: str | None = None,
         random_initial_fatigue: bool = True,
-        lateral_offset: float = 0.0,
+        lateral_offset: float | tuple[float, float] = 0.0,
+        zone_height: float | tuple[float, float] = TRAIN_HEIGHT,
+        zone_distance: float | tuple[float, float] = TRAIN_DISTANCE,
+        within_reach: bool = False,
+        bodies: str = "thesis",
         joint_damping: float | None = None,
         joint_limits: str = "anatomical",
         amplitude: float | tuple[float, float] = AMPLITUDE,
@@ -259,7 +271,17 @@ class PointingCore:
             raise ValueError(f"sex must be None (random), 'male' or 'female', got {sex!r}")
         self.sex = sex
         self.random_initial_fatigue = bool(random_initial_fatigue)
-        self.lateral_offset = _check_number(lateral_offset, "lateral_offset")
+        self.lateral_offset = _number_or_range(lateral_offset, "lateral_offset", signed=True)
+        self.zone_height = _number_or_range(zone_height, "zone_height", signed=True)
+        self.zone_distance = _number_or_range(zone_distance, "zone_distance")
+        if not isinstance(within_reach, (bool, np.bool_)):
+            raise ValueError(f"within_reach must be True or False, got {within_reach!r}")
+        self.within_reach = bool(within_reach)
+        if not isinstance(bodies, str):
+            raise ValueError(f"bodies must be 'thesis' or a body distribution, got {bodies!r}")
+        self.bodies = bodies
+        # None: the thesis's agents (arm.Anthropometry.sample); else one person per episode.
+        self._body_spec = None if bodies == "thesis" else population.body_distribution(bodies)
         if not (isinstance(joint_limits, str) and joint_limits in arm_pkg.JOINT_LIMITS):
             raise ValueError(
                 f"joint_limits must be one of {', '.join(arm_pkg.JOINT_LIMITS)}, "
@@ -403,6 +425,48 @@ class PointingCore:
         self._active = self._fatigue.MA.reshape(self.n, 6)
 
     # ----------------------------------------------------------------- reset
+    def _draw_circle(self, i, rng, options, anthropometry):
+        """The ISO circle's target positions and widths: the zone, then amplitude and width,
+        each drawn where `options` does not give it; with `within_reach`, drawn again until
+        every target is within the arm's reach (as :func:`rl.layout.check_layout` has it)."""
+        given = options.get("zone")
+        lateral = self.lateral_offset
+        if given is not None:
+            # A given zone without a lateral offset takes the trained one (a range's middle).
+            lateral = 0.5 * (lateral[0] + lateral[1]) if isinstance(lateral, tuple) else lateral
+        reach = anthropometry.arm_length - REACH_MARGIN
+        for _ in range(_REACH_TRIES):
+            if given is None:
+                height = _draw(rng, self.zone_height)
+                distance = _draw(rng, self.zone_distance)
+                zone = Zone(height=height, distance=distance, lateral=_draw(rng, lateral))
+            else:
+                zone = Zone.coerce(given, lateral)
+            amplitude = options.get("amplitude")
+            amplitude = (
+                _draw(rng, self.amplitude)
+                if amplitude is None
+                else _check_number(amplitude, "options['amplitude'] (m)", 0, low_open=True)
+            )
+            width = options.get("target_width")
+            width = (
+                _draw(rng, self.target_width, log=True)
+                if width is None
+                else _check_number(width, "options['target_width'] (m)", 0, low_open=True)
+            )
+            positions = target_positions(zone, amplitude)
+            near_edge = np.linalg.norm(positions, axis=1) - 0.5 * width
+            if given is not None or not self.within_reach or np.all(near_edge <= reach):
+                break
+        else:
+            raise ValueError(
+                f"within_reach: no circle within the reach {reach + REACH_MARGIN:.3f} m (minus "
+                f"{REACH_MARGIN:g} m) in {_REACH_TRIES} draws; the zone ranges are out of reach "
+                "of this body"
+            )
+        self.zone[i] = zone
+        return positions, np.full(N_TARGETS, width)
+
     def reset(self, i: int, rng: np.random.Generator, options: Mapping | None) -> None:
         """Start a new episode in environment `i`, drawing what `options` leaves open.
 
@@ -428,7 +492,10 @@ class PointingCore:
                 sex = SEXES[int(rng.integers(2))]
             elif sex not in SEXES:
                 raise ValueError(f"options['sex'] must be 'male' or 'female', got {sex!r}")
-            anthropometry = arm_pkg.Anthropometry.sample(rng, sex)
+            if self._body_spec is None:
+                anthropometry = arm_pkg.Anthropometry.sample(rng, sex)
+            else:
+                anthropometry = self._body_spec.sample_person(rng, sex).anthropometry
         elif not isinstance(anthropometry, arm_pkg.Anthropometry):
             raise ValueError(
                 "options['anthropometry'] must be an arm.Anthropometry, "
@@ -462,27 +529,7 @@ class PointingCore:
             positions, widths, order = _layout_targets(layout)
             self.zone[i] = None
         else:
-            zone = options.get("zone")
-            zone = (
-                Zone.sample(rng, self.lateral_offset)
-                if zone is None
-                else Zone.coerce(zone, self.lateral_offset)
-            )
-            self.zone[i] = zone
-            amplitude = options.get("amplitude")
-            amplitude = (
-                _draw(rng, self.amplitude)
-                if amplitude is None
-                else _check_number(amplitude, "options['amplitude'] (m)", 0, low_open=True)
-            )
-            width = options.get("target_width")
-            width = (
-                _draw(rng, self.target_width, log=True)
-                if width is None
-                else _check_number(width, "options['target_width'] (m)", 0, low_open=True)
-            )
-            positions = target_positions(zone, amplitude)
-            widths = np.full(N_TARGETS, width)
+            positions, widths = self._draw_circle(i, rng, options, anthropometry)
             order = None
 
         # The schedule.

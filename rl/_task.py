@@ -30,6 +30,12 @@ TRAIN_POINTING = (30.0, 90.0)  # s, one pointing period
 REST_PERIODS = (5.0, 10.0, 15.0, 20.0)  # s, the "rest-period index 1 to 4"
 TRAIN_FATIGUE_DURATION = (0.0, 180.0)  # s, random initial fatigue (thesis §4.5.1)
 
+#: A target is out of reach when its nearest point (centre distance minus half its width) lies
+#: further from the shoulder than the arm's fingertip reach (upper arm + lower arm + hand)
+#: minus this margin, m: touching it would need the elbow locked straight, against the arm
+#: model's anatomical stop.
+REACH_MARGIN = 0.05
+
 # Evaluation protocol (thesis ch. 5, REFERENCES.md §5).
 PROTOCOL_SWITCH_TIME = 1.3
 PROTOCOL_POINTING = (60.0, 60.0, 60.0, 60.0)

@@ -218,8 +218,24 @@ class PointingEnv(gym.Env):
         Sex of the drawn agents; None draws it with equal probability.
     random_initial_fatigue : bool, default True
         Draw the initial fatigue (thesis §4.5.1); False starts rested.
-    lateral_offset : float, default 0.0
-        Lateral position (m, +y to the left) of drawn zones' centres.
+    lateral_offset : float or (low, high), default 0.0
+        Lateral position (m, +y to the left) of drawn zones' centres; a pair draws it per
+        episode (uniform, after the distance). A zone given in ``reset``'s options without
+        a lateral position takes this one, or the middle of its range.
+    zone_height, zone_distance : float or (low, high), default (-0.40, 0.20) and (0.10, 0.70)
+        Height above and distance in front of the shoulder (m) of drawn zones' centres,
+        uniform per episode (the thesis's Table 4.1 by default).
+    within_reach : bool, default False
+        Draw the zone (and amplitude and width) again until every target's near edge is
+        within the drawn arm's reach, less :data:`rl.layout.REACH_MARGIN`; the thesis's
+        training keeps the targets it cannot reach.
+    bodies : str, default "thesis"
+        The agents' bodies: ``"thesis"``, the thesis's distribution
+        (:meth:`arm.Anthropometry.sample`: an 80 kg or 65 kg person of fixed segment lengths),
+        or a distribution of :mod:`arm.population`, ``"male:F,stature=...,mass=..."`` (the
+        fraction of men, stature and body mass as percentiles or values, segment lengths and
+        masses by de Leva: :func:`arm.population.body_distribution`), one person drawn per
+        episode.
     joint_damping : float, optional
         Passive viscous damping of every joint, N·m·s/rad (>= 0); default the arm's (0.05:
         a relaxed arm then swings for about a minute before it hangs still). The damping is

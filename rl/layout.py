@@ -28,9 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
+from arm import population
 from arm._anthropometry import THESIS_BODY_MASS, THESIS_LENGTHS, THESIS_SHOULDER_MVT
 from rl._task import (
     AMPLITUDE,
+    REACH_MARGIN,
     TARGET_WIDTH,
     TRAIN_DISTANCE,
     TRAIN_HEIGHT,
@@ -57,15 +59,35 @@ MAX_TARGETS = 64
 MAX_SEQUENCE = 100_000
 SWITCH_RANGE = (0.1, 60.0)
 PERIOD_MAX = 3600.0
-#: A target is out of reach when its nearest point (centre distance minus half its width) lies
-#: further from the shoulder than the arm's fingertip reach (upper arm + lower arm + hand)
-#: minus this margin, m: touching it would need the elbow locked straight, against the arm
-#: model's anatomical stop.
-REACH_MARGIN = 0.05
 
 
 def _three_sd(mean: float, sd: float) -> tuple[float, float]:
     return (mean - 3.0 * sd, mean + 3.0 * sd)
+
+
+def _as_range(value) -> tuple[float, float]:
+    """An environment option that is a number or a (low, high) pair, as a pair."""
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        return (float(min(value)), float(max(value)))
+    return (float(value), float(value))
+
+
+def _body_ranges(bodies: str) -> dict[str, Mapping]:
+    """TrainingRegion's body fields for an environment's ``bodies`` distribution: the sexes
+    it draws, their body mass and strength ranges, and segment lengths from its statures."""
+    spec = population.body_distribution(bodies)
+    sexes = [s for s, p in (("male", spec.male), ("female", 1.0 - spec.male)) if p > 0]
+    ranges = {sex: spec.ranges(sex) for sex in sexes}
+    shortest = min(r["stature"][0] for r in ranges.values())
+    tallest = max(r["stature"][1] for r in ranges.values())
+    return {
+        "body_mass": {sex: r["body_mass"] for sex, r in ranges.items()},
+        "shoulder_mvt": {sex: _three_sd(*THESIS_SHOULDER_MVT[sex]) for sex in sexes},
+        "lengths": {
+            name: (ratio * shortest, ratio * tallest)
+            for name, ratio in population.LENGTH_RATIOS.items()
+        },
+    }
 
 
 def eye_from_shoulder(stature: float) -> np.ndarray:
@@ -491,19 +513,19 @@ class TrainingRegion:
     """Where the targets of the agent's training episodes were.
 
     Training circles have their centre at ``height`` above and ``distance`` in front of the
-    shoulder, ``lateral`` to the left, and a radius up to ``radius``; targets of width
-    ``width`` (a range where the training drew widths), switching every ``switch_time``.
-    A target is inside when it lies on some training circle.
+    shoulder, ``lateral`` to the left (each a range of m), and a radius up to ``radius``;
+    targets of width ``width`` (a range where the training drew widths), switching every
+    ``switch_time``. A target is inside when it lies on some training circle.
     """
 
     height: tuple[float, float] = TRAIN_HEIGHT
     distance: tuple[float, float] = TRAIN_DISTANCE
-    lateral: float = 0.0
+    lateral: tuple[float, float] = (0.0, 0.0)
     radius: float = 0.5 * AMPLITUDE
     width: tuple[float, float] = (TARGET_WIDTH, TARGET_WIDTH)
     switch_time: tuple[float, float] = TRAIN_SWITCH_TIME
-    #: Bodies of the training episodes: per sex, body mass (kg) and shoulder MVT (N·m)
-    #: ranges, and segment length ranges (m). Default: the thesis's agent distribution
+    #: Bodies of the training episodes: per sex trained, body mass (kg) and shoulder MVT
+    #: (N·m) ranges, and segment length ranges (m). Default: the thesis's agent distribution
     #: (:meth:`arm.Anthropometry.sample`), means ± 3 standard deviations, its fixed lengths
     #: ± 5 mm.
     body_mass: Mapping = field(
@@ -520,19 +542,23 @@ class TrainingRegion:
     def from_env_kwargs(cls, env_kwargs: Mapping | None) -> TrainingRegion:
         """The region of a policy trained with these environment keyword arguments."""
         env_kwargs = dict(env_kwargs or {})
-        amplitude = env_kwargs.get("amplitude", AMPLITUDE)
-        width = env_kwargs.get("target_width", TARGET_WIDTH)
-        amplitude = max(amplitude) if isinstance(amplitude, Sequence) else float(amplitude)
-        width = tuple(width) if isinstance(width, Sequence) else (float(width), float(width))
+        amplitude = _as_range(env_kwargs.get("amplitude", AMPLITUDE))
+        bodies = env_kwargs.get("bodies", "thesis")
+        body_ranges = {} if bodies == "thesis" else _body_ranges(bodies)
         return cls(
-            lateral=float(env_kwargs.get("lateral_offset", 0.0)),
-            radius=0.5 * amplitude,
-            width=(float(min(width)), float(max(width))),
+            height=_as_range(env_kwargs.get("zone_height", TRAIN_HEIGHT)),
+            distance=_as_range(env_kwargs.get("zone_distance", TRAIN_DISTANCE)),
+            lateral=_as_range(env_kwargs.get("lateral_offset", 0.0)),
+            radius=0.5 * amplitude[1],
+            width=_as_range(env_kwargs.get("target_width", TARGET_WIDTH)),
+            **body_ranges,
         )
 
     def body_outside(self, anthropometry) -> list[str]:
         """What puts a body outside the training's bodies: empty where it is inside."""
         a = anthropometry
+        if self.body_mass and a.sex not in self.body_mass:
+            return [f"sex {a.sex} (trained: {', '.join(sorted(self.body_mass))} only)"]
         reasons = []
         checks = [
             ("body mass", a.body_mass, self.body_mass.get(a.sex), "kg"),
@@ -563,11 +589,12 @@ class TrainingRegion:
                 f"{x:.3f} m in front of the shoulder (trained {self.distance[0]:g} to "
                 f"{self.distance[1]:g})"
             )
-        dy = y - self.lateral
-        if abs(dy) > self.radius + tol:
+        # How far the target lies sideways from the nearest trained circle centre.
+        dy = max(self.lateral[0] - y, 0.0, y - self.lateral[1])
+        if dy > self.radius + tol:
             reasons.append(
                 f"{y:+.3f} m to the left of the shoulder (trained "
-                f"{self.lateral - self.radius:+.3f} to {self.lateral + self.radius:+.3f})"
+                f"{self.lateral[0] - self.radius:+.3f} to {self.lateral[1] + self.radius:+.3f})"
             )
         else:
             # On a circle of the largest radius at this lateral offset, z - centre = ±c; the
