@@ -165,12 +165,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.set_defaults(run=_evaluate)
 
-    from validation import borg_study, humanlike, layout_study, sweep
+    from validation import borg_study, generalist, humanlike, layout_study, sweep
 
     borg_study.add_parser(commands)
     sweep.add_parser(commands)
     layout_study.add_parser(commands)
     humanlike.add_parser(commands)
+    generalist.add_parser(commands)
     return parser
 
 
