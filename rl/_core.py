@@ -217,6 +217,7 @@ class PointingCore:
         effort: str = "3cc-r",
         tau_f: float | None = None,
         tau_p: float = 0.15,
+        tau_p_per_width: float = 0.0,
         omega_p: float = 100.0,
         omega_f: float = 0.01,
         dt: float = 0.05,
@@ -250,6 +251,7 @@ class PointingCore:
         self.effort_mode = EFFORTS[effort]
         self.tau_f = DEFAULT_TAU_F[effort] if tau_f is None else _check_number(tau_f, "tau_f", 0)
         self.tau_p = _check_number(tau_p, "tau_p", 0, low_open=True)
+        self.tau_p_per_width = _check_number(tau_p_per_width, "tau_p_per_width", 0)
         self.omega_p = _check_number(omega_p, "omega_p", 0)
         self.omega_f = _check_number(omega_f, "omega_f", 0)
         self.dt = _check_number(dt, "dt", 0, 10.0, low_open=True)
@@ -825,6 +827,7 @@ class PointingCore:
             self.applied,
             self.previous,
             self.tau_p,
+            self.tau_p_per_width,
             self.tau_f,
             self.omega_p,
             self.omega_f,

@@ -177,15 +177,17 @@ def effort(effort_mode, torque, load, active, tmax, out):
 
 @njit(cache=True)
 def reward(fingertip, fingertip_before, dt, target, radius, resting, effort, applied, previous,
-           tau_p, tau_f, omega_p, omega_f, control_cost, change_cost, hit_speed,
-           selection_bonus, selected,
+           tau_p, tau_p_per_width, tau_f, omega_p, omega_f, control_cost, change_cost,
+           hit_speed, selection_bonus, selected,
            out_reward, out_rho_p, out_rho_f, out_control, out_change, out_distance,
            out_hit):  # fmt: skip
     """Reward of thesis eqs. 4.5-4.7, less the controller's costs, for the target of the step.
 
     ``ρ = (ω_P ρ_P + ω_F ρ_F) / 100 - c_u - c_Δ``: ``ρ_P = 1`` on a hit (fingertip within
     `radius` of the target centre, moving at most `hit_speed` m/s on average over the step),
-    else ``exp(-d² / τ_P²)``, and 0 while resting; ``ρ_F = exp(-E² / τ_F²)``. With a
+    else ``exp(-d² / τ_P²)``, and 0 while resting; ``ρ_F = exp(-E² / τ_F²)``. A
+    `tau_p_per_width` k > 0 makes τ_P the target's width times k (``2 k radius``) instead of
+    `tau_p`, so that nearness pays as much for a small target as for a large one. With a
     `selection_bonus` B > 0, the pointing term pays for selecting the target instead of for
     time near it: ``ρ_P = B`` at the first hit of each presentation (`selected`, bool (N,),
     is set then) and 0 otherwise (:func:`shape` adds the guidance towards the target).
@@ -222,7 +224,8 @@ def reward(fingertip, fingertip_before, dt, target, radius, resting, effort, app
                 rho_p = selection_bonus if hit and not selected[i] else 0.0
                 selected[i] = selected[i] or hit
             else:
-                rho_p = 1.0 if hit else np.exp(-d2 / (tau_p * tau_p))
+                tau = 2.0 * tau_p_per_width * radius[i] if tau_p_per_width > 0.0 else tau_p
+                rho_p = 1.0 if hit else np.exp(-d2 / (tau * tau))
             out_distance[i] = d
             out_hit[i] = hit
         control = 0.0

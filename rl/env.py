@@ -192,6 +192,10 @@ class PointingEnv(gym.Env):
         effort (the middle of the thesis's sweet spot 0.16-0.18).
     tau_p : float, default 0.15
         τ_P, m (> 0).
+    tau_p_per_width : float, default 0
+        k >= 0: τ_P is k times the shown target's width instead of `tau_p` (k = 1.5 gives
+        the thesis's 0.15 m for its 10 cm targets), so that being near a 2 cm target pays
+        as little as being equally far, in widths, from a 20 cm one; 0: `tau_p`.
     omega_p, omega_f : float, default 100 and 0.01
         Weights ω_P and ω_F (>= 0), thesis §4.4.3.
     dt : float, default 0.05

@@ -172,6 +172,7 @@ def _reward(fingertip, torque, load, active, tmax, target, resting, mode, tau_f,
         applied,
         previous,
         0.15,
+        costs.get("tau_p_per_width", 0.0),
         tau_f,
         100.0,
         0.01,
@@ -184,6 +185,21 @@ def _reward(fingertip, torque, load, active, tmax, target, resting, mode, tau_f,
     )
     reward, rho_p, rho_f, control, change, distance, hit = out
     return effort, reward, rho_p, rho_f, control, change, distance, hit
+
+
+def test_tau_p_per_width_scales_the_nearness_term_with_the_target():
+    fingertip = np.array([[0.1, 0.0, 0.0], [0.03, 0.0, 0.0]])
+    target, resting = np.zeros((2, 3)), np.zeros(2, dtype=bool)
+    zeros = np.zeros((2, 3)), np.zeros((2, 6)), np.zeros((2, 6)), np.full(2, 50.0)
+    torque, load, active, tmax = zeros
+    # The targets are 10 cm wide (radius 0.05): k = 3 gives tau_P = 0.3 m, k = 1.5 the
+    # thesis's 0.15 m; 0 keeps the fixed 0.15 m.
+    for k, tau in ((3.0, 0.3), (1.5, 0.15), (0.0, 0.15)):
+        _, _, rho_p, *_ = _reward(
+            fingertip, torque, load, active, tmax, target, resting, K.EFFORT_3CCR, 0.1,
+            tau_p_per_width=k,
+        )  # fmt: skip
+        np.testing.assert_allclose(rho_p, [math.exp(-((0.1 / tau) ** 2)), 1.0], rtol=1e-15)
 
 
 def test_reward_kernel_matches_the_thesis_formulas():
