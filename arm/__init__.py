@@ -16,6 +16,7 @@ from arm._model import (
     Arm,
     ArmPositions,
     SegmentState,
+    fingertip_distances,
     world_joint_moment,
 )
 from threecc import __version__ as __version__  # one distribution, one version
@@ -32,6 +33,7 @@ __all__ = [
     "Segment",
     "SegmentState",
     "data",
+    "fingertip_distances",
     "mocap",
     "population",
     "world_joint_moment",

@@ -79,6 +79,28 @@ class SegmentState(NamedTuple):
 
 
 @functools.lru_cache(maxsize=1)
+def fingertip_distances(
+    anthropometry: Anthropometry, elbow_flexion: float = float(ANATOMICAL_LIMITS[1][3])
+) -> tuple[float, float]:
+    """Nearest and furthest the fingertip comes to the shoulder joint, m.
+
+    The fingertip lies on the forearm's axis, so its distance depends on the elbow alone:
+    the furthest with the elbow straight (the arm's length), the nearest with the elbow
+    flexed to `elbow_flexion` (rad; default the anatomical stop, 150°), by the law of cosines
+    over the upper arm and the forearm with the hand.
+
+    Examples
+    --------
+    >>> near, far = fingertip_distances(Anthropometry.thesis("male"))
+    >>> round(near, 4), round(far, 4)
+    (0.2915, 0.795)
+    """
+    upper = anthropometry.upper_arm.length
+    lower = anthropometry.lower_arm.length + anthropometry.hand.length
+    near = math.sqrt(upper**2 + lower**2 - 2.0 * upper * lower * math.cos(math.pi - elbow_flexion))
+    return near, upper + lower
+
+
 def _human_model() -> pin.Model:
     """example-robot-data's human, loaded once per process (parsing it takes ~0.5 s)."""
     import example_robot_data

@@ -436,7 +436,8 @@ class PointingCore:
         if given is not None:
             # A given zone without a lateral offset takes the trained one (a range's middle).
             lateral = 0.5 * (lateral[0] + lateral[1]) if isinstance(lateral, tuple) else lateral
-        reach = anthropometry.arm_length - REACH_MARGIN
+        nearest, furthest = arm_pkg.fingertip_distances(anthropometry)
+        nearest, reach = nearest + REACH_MARGIN, furthest - REACH_MARGIN
         for _ in range(_REACH_TRIES):
             if given is None:
                 height = _draw(rng, self.zone_height)
@@ -457,14 +458,15 @@ class PointingCore:
                 else _check_number(width, "options['target_width'] (m)", 0, low_open=True)
             )
             positions = target_positions(zone, amplitude)
-            near_edge = np.linalg.norm(positions, axis=1) - 0.5 * width
-            if given is not None or not self.within_reach or np.all(near_edge <= reach):
+            distance = np.linalg.norm(positions, axis=1)
+            fits = np.all(distance - 0.5 * width <= reach)
+            fits &= np.all(distance + 0.5 * width >= nearest)
+            if given is not None or not self.within_reach or fits:
                 break
         else:
             raise ValueError(
-                f"within_reach: no circle within the reach {reach + REACH_MARGIN:.3f} m (minus "
-                f"{REACH_MARGIN:g} m) in {_REACH_TRIES} draws; the zone ranges are out of reach "
-                "of this body"
+                f"within_reach: no circle between {nearest:.3f} and {reach:.3f} m of the "
+                f"shoulder in {_REACH_TRIES} draws; the zone ranges are out of reach of this body"
             )
         self.zone[i] = zone
         return positions, np.full(N_TARGETS, width)

@@ -230,9 +230,11 @@ class PointingEnv(gym.Env):
         Height above and distance in front of the shoulder (m) of drawn zones' centres,
         uniform per episode (the thesis's Table 4.1 by default).
     within_reach : bool, default False
-        Draw the zone (and amplitude and width) again until every target's near edge is
-        within the drawn arm's reach, less :data:`rl.layout.REACH_MARGIN`; the thesis's
-        training keeps the targets it cannot reach.
+        Draw the zone (and amplitude and width) again until every target can be reached as
+        :func:`rl.layout.check_layout` has it: its near edge within the arm's length and its
+        far edge beyond the nearest the fingertip comes (elbow at its stop,
+        :func:`arm.fingertip_distances`), each with :data:`rl.layout.REACH_MARGIN` to spare.
+        The thesis's training keeps the targets it cannot reach.
     bodies : str, default "thesis"
         The agents' bodies: ``"thesis"``, the thesis's distribution
         (:meth:`arm.Anthropometry.sample`: an 80 kg or 65 kg person of fixed segment lengths),

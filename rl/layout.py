@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+import arm as arm_pkg
 from arm import population
 from arm._anthropometry import THESIS_BODY_MASS, THESIS_LENGTHS, THESIS_SHOULDER_MVT
 from rl._task import (
@@ -680,8 +681,22 @@ def check_layout(
             )
         positions = layout.shoulder_positions(person.stature)
         reach = person.reach - reach_margin
+        nearest = arm_pkg.fingertip_distances(person.anthropometry)[0]
         for label, p, w in zip(layout.labels, positions, layout.widths, strict=True):
             distance = float(np.linalg.norm(p))
+            if distance + 0.5 * float(w) < nearest + reach_margin:
+                problems.append(
+                    Problem(
+                        "reach",
+                        layout.name,
+                        label,
+                        person.label,
+                        f"target {label} is {distance:.3f} m from the shoulder of {person.label} "
+                        f"(its far edge {distance + 0.5 * float(w):.3f} m), nearer than the "
+                        f"fingertip comes with the elbow flexed to its stop, {nearest:.3f} m + "
+                        f"{reach_margin:g} m margin",
+                    )
+                )
             if distance - 0.5 * float(w) > reach:
                 problems.append(
                     Problem(

@@ -40,27 +40,36 @@ def test_the_sex_option_still_fixes_the_sex_with_a_body_distribution():
     assert {env.reset(seed=s)[1]["anthropometry"].sex for s in range(8)} == {"female"}
 
 
-def _near_edges(env, seed):
+def _out_of_reach(env, seed):
     _, info = env.reset(seed=seed)
     core = env.unwrapped._core
-    reach = info["anthropometry"].arm_length - REACH_MARGIN
-    edges = np.linalg.norm(core.targets[0, : core.n_targets[0]], axis=1) - core.radii[0]
-    return edges, reach
+    a = info["anthropometry"]
+    # The nearest the fingertip comes: elbow flexed to 150°, by the law of cosines.
+    upper, lower = a.upper_arm.length, a.lower_arm.length + a.hand.length
+    nearest = np.sqrt(upper**2 + lower**2 - 2 * upper * lower * np.cos(np.radians(30.0)))
+    distance = np.linalg.norm(core.targets[0, : core.n_targets[0]], axis=1)
+    radius = core.radii[0, : core.n_targets[0]]
+    too_far = distance - radius > a.arm_length - REACH_MARGIN + 1e-12
+    too_near = distance + radius < nearest + REACH_MARGIN - 1e-12
+    return bool(np.any(too_far)), bool(np.any(too_near))
 
 
 def test_within_reach_redraws_zones_until_every_target_can_be_reached():
     short = "male:0,stature=1.50,mass=60"  # reach 0.636 m: many training circles are too far
-    beyond = 0
-    for seed in range(40):
-        edges, reach = _near_edges(rl.PointingEnv(bodies=short), seed)
-        beyond += bool(np.any(edges > reach))
-        edges, reach = _near_edges(rl.PointingEnv(bodies=short, within_reach=True), seed)
-        assert np.all(edges <= reach + 1e-12)
-    assert beyond > 5  # without the option, the same draws put targets out of reach
+    far = near = 0
+    for seed in range(60):
+        too_far, too_near = _out_of_reach(rl.PointingEnv(bodies=short), seed)
+        far, near = far + too_far, near + too_near
+        assert _out_of_reach(rl.PointingEnv(bodies=short, within_reach=True), seed) == (
+            False,
+            False,
+        )
+    # Without the option, the same draws put targets too far and too near.
+    assert far > 5 and near > 2
 
 
 def test_core_radii_are_half_the_widths():
-    # _near_edges reads the core's radii: make sure they are the targets' half-widths.
+    # _out_of_reach reads the core's radii: make sure they are the targets' half-widths.
     env = rl.PointingEnv(target_width=0.08)
     env.reset(seed=0)
     np.testing.assert_allclose(env.unwrapped._core.radii[0, :7], 0.04)

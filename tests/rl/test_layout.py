@@ -273,3 +273,25 @@ def test_a_taller_person_never_has_more_targets_out_of_reach(targets, stature, t
     problems = check_layout(layout, [short, tall], REACH_ONLY)
     out = {who: {p.target for p in problems if p.person == who} for who in ("short", "tall")}
     assert out["tall"] <= out["short"]
+
+
+def test_a_target_nearer_than_the_folded_arm_reaches_is_refused():
+    # The average man: upper arm 0.2906 m, forearm and hand 0.5044 m; with the elbow at its
+    # 150° stop the fingertip is sqrt(0.2906² + 0.5044² - 2·0.2906·0.5044·cos 30°) = 0.2915 m
+    # from the shoulder, so a target's far edge must lie beyond 0.3415 m (0.05 m margin).
+    man = named("average-man")
+
+    def at(distance):
+        return layout_from_dict(
+            {
+                "targets": [{"position": [distance, 0.0, 0.0]}, {"position": [0.45, 0.0, -0.1]}],
+                "width": 0.02,
+                "switch_time": 1.5,
+                "pointing": [30],
+                "rests": [],
+            }
+        )
+
+    near = [p for p in check_layout(at(0.3415 - 0.01 - 0.002), [man]) if p.kind == "reach"]
+    assert len(near) == 1 and "elbow flexed" in near[0].message and near[0].target == "T0"
+    assert [p for p in check_layout(at(0.3415 - 0.01 + 0.002), [man]) if p.kind == "reach"] == []
