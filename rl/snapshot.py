@@ -9,7 +9,8 @@ such a tree back into a *fresh* environment built by the same code from the same
 - **data** is stored: NumPy arrays (as dtype, shape and bytes; numeric and bool dtypes only),
   NumPy scalars and dtypes, Python scalars and strings, tuples, lists and dicts of data,
   :class:`numpy.random.Generator` (its bit generator's state), the allow-listed records
-  :class:`arm.Anthropometry`, :class:`arm.Segment`, :class:`rl.Zone`, :class:`rl.Schedule`,
+  :class:`arm.Anthropometry`, :class:`arm.Segment`, :class:`arm.population.PopulationSpec` and
+  its :class:`~arm.population.Draw`, :class:`rl.Zone`, :class:`rl.Schedule`,
   :class:`threecc.Params` and :class:`threecc.State` (as their fields, rebuilt by their own
   constructors, so their checks run on the file's values) and gymnasium's ``AutoresetMode``;
 - :class:`arm.Arm` is stored as what builds it (anthropometry, damping, armature, joint
@@ -70,6 +71,8 @@ def _name(cls: type) -> str:
 _RECORDS: dict[str, type] = {
     "arm.Anthropometry": arm.Anthropometry,
     "arm.Segment": arm.Segment,
+    "arm.population.Draw": arm.population.Draw,
+    "arm.population.PopulationSpec": arm.population.PopulationSpec,
     "rl.Zone": Zone,
     "rl.Schedule": Schedule,
     "threecc.Params": threecc.Params,

@@ -140,3 +140,23 @@ def test_the_training_region_of_a_body_distribution():
     edge = 0.2 + region.radius
     assert region.contains((0.4, edge - 0.01, 0.0), 0.1) == []
     assert region.contains((0.4, edge + 0.01, 0.0), 0.1) != []
+
+
+def test_an_environment_drawing_bodies_is_checkpointed_and_continues_exactly():
+    from rl import snapshot
+
+    def make():
+        return rl.PointingVectorEnv(3, bodies=SPEC, within_reach=True, lateral_offset=(-0.2, 0.2))
+
+    env = make()
+    env.reset(seed=5)
+    actions = np.random.default_rng(0).uniform(-0.3, 0.3, (40, 3, 4)).astype(np.float32)
+    for a in actions[:20]:
+        env.step(a)
+    saved = snapshot.capture(env)
+    restored = snapshot.restore(saved, make())
+    for a in actions[20:]:
+        obs, reward, *_ = env.step(a)
+        obs2, reward2, *_ = restored.step(a)
+        np.testing.assert_array_equal(obs, obs2)
+        np.testing.assert_array_equal(reward, reward2)
