@@ -6,6 +6,8 @@ mass matrix through `arm._kernels`; `ArmBatch` computes the same quantities anot
 (composite-rigid-body mass matrix, world-frame Newton-Euler, LDLᵀ).
 """
 
+import pickle
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -264,6 +266,22 @@ def test_replacing_an_arm_takes_its_parameters(arms):
         np.testing.assert_array_equal(x, y)
     with pytest.raises(ValueError, match="read-only"):
         batch.lower[0, 0] = 0.0
+
+
+def test_a_pickled_batch_continues_bit_for_bit(arms):
+    # A pickle holds the arms only: the copy builds its table anew, without the state kept
+    # from the last call, and computes the same numbers as the original, which reuses it.
+    rng = np.random.default_rng(8)
+    q, v, tau = next(random_states(rng, arms, 1))
+    batch = ArmBatch([arms[0]] * len(arms))
+    batch[2] = arms[2]
+    q1, v1, _, _ = advance(batch, q, v, tau, 0.0125, 4)
+    copy = pickle.loads(pickle.dumps(batch))
+    assert [a.anthropometry for a in copy.arms] == [a.anthropometry for a in batch.arms]
+    for x, y in zip(
+        advance(copy, q1, v1, -tau, 0.0125, 4), advance(batch, q1, v1, -tau, 0.0125, 4), strict=True
+    ):
+        np.testing.assert_array_equal(x, y)
 
 
 def test_step_returns_new_arrays(arms):
