@@ -154,36 +154,48 @@ def test_kernel_switches_targets_every_switch_time_and_rests():
     assert presentation[70] == -1 and len(set(presentation[:95].tolist())) == 7
 
 
-def _reward(fingertip, torque, load, active, tmax, target, resting, mode, tau_f, **costs):
+# K.reward's settings in the reward tests, PointingEnv's defaults: dt 0.05 s, targets of 5 cm
+# radius, tau_P = 0.15 m, omega_P = 100 and omega_F = 0.01 (so rho = rho_P + 1e-4 rho_F), and
+# none of the controller's costs, the slow-hit rule or the selection bonus.
+REWARD_SETTINGS = {
+    "dt": 0.05,
+    "radius": 0.05,
+    "tau_p": 0.15,
+    "omega_p": 100.0,
+    "omega_f": 0.01,
+    "control_cost": 0.0,
+    "change_cost": 0.0,
+    "hit_speed": math.inf,
+    "selection_bonus": 0.0,
+}
+REWARD_OUTPUTS = ("reward", "rho_p", "rho_f", "control", "change", "distance", "hit")
+
+
+def _reward(fingertip, torque, load, active, tmax, target, resting, mode, tau_f, **given):
+    """K.effort, then K.reward with `given` (K.reward's own argument names) in place of
+    REWARD_SETTINGS and of the defaults below; returns the effort and the outputs."""
     n = len(fingertip)
     effort = np.zeros(n)
     K.effort(mode, torque, load, active, tmax, effort)
-    out = [np.zeros(n) for _ in range(6)] + [np.zeros(n, dtype=bool)]
-    applied = costs.get("applied", np.zeros((n, 4)))
-    previous = costs.get("previous", np.zeros((n, 4)))
-    K.reward(
-        fingertip,
-        costs.get("before", fingertip),
-        0.05,
-        target,
-        np.full(n, 0.05),
-        resting,
-        effort,
-        applied,
-        previous,
-        0.15,
-        tau_f,
-        100.0,
-        0.01,
-        costs.get("control_cost", 0.0),
-        costs.get("change_cost", 0.0),
-        costs.get("hit_speed", math.inf),
-        costs.get("selection_bonus", 0.0),
-        costs.get("selected", np.zeros(n, dtype=bool)),
-        *out,
-    )
-    reward, rho_p, rho_f, control, change, distance, hit = out
-    return effort, reward, rho_p, rho_f, control, change, distance, hit
+    arguments = {
+        **REWARD_SETTINGS,
+        "fingertip": fingertip,
+        "fingertip_before": fingertip,  # no motion over the step
+        "target": target,
+        "resting": resting,
+        "effort": effort,
+        "applied": np.zeros((n, 4)),
+        "previous": np.zeros((n, 4)),
+        "tau_f": tau_f,
+        "selected": np.zeros(n, dtype=bool),
+    }
+    unknown = set(given) - set(arguments)
+    assert not unknown, f"K.reward has no argument {unknown}"
+    arguments.update(given)
+    arguments["radius"] = np.full(n, arguments["radius"])
+    out = {name: np.zeros(n, dtype=bool if name == "hit" else float) for name in REWARD_OUTPUTS}
+    K.reward(**arguments, **{f"out_{name}": array for name, array in out.items()})
+    return effort, *out.values()
 
 
 def test_reward_kernel_matches_the_thesis_formulas():
@@ -236,7 +248,7 @@ def test_reward_kernel_costs_and_slow_hits():
     torque, load, active = np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, 6))
     _, reward, rho_p, _, control, change, _, hit = _reward(
         fingertip, torque, load, active, np.full(n, 50.0), target, resting, K.EFFORT_3CCR,
-        0.1, applied=applied, previous=previous, before=before,
+        0.1, applied=applied, previous=previous, fingertip_before=before,
         control_cost=30.0, change_cost=300.0, hit_speed=0.1,
     )  # fmt: skip
     # Mean over the four joints: (0.25 + 0.25 + 0 + 1) / 4 and (0.25 + 0 + 0.25 + 0) / 4.
