@@ -36,10 +36,10 @@ class ArmBatch:
 
     Holds every arm's parameters, taken once from its Pinocchio model (joint placements and
     axes, body masses, centres of mass and inertias, armature, gravity, the wrist and fingertip
-    frames) and from the arm (damping, joint limits), in one table with a named row per arm
-    (:data:`arm._kernels.ROW`). :meth:`advance` then runs :meth:`Arm.step` ``substeps`` times,
-    the muscle shoulder torque and :meth:`Arm.observe` for all N arms in one call. It agrees
-    with the Pinocchio path to rounding: 1e-12 relative or better on random states, stop
+    frames) and from the arm (damping, joint limits), in one table, a NumPy structured array
+    with a row of named fields per arm. :meth:`advance` then runs :meth:`Arm.step` ``substeps``
+    times, the muscle shoulder torque and :meth:`Arm.observe` for all N arms in one call. It
+    agrees with the Pinocchio path to rounding: 1e-12 relative or better on random states, stop
     impacts and the Euler singularity included (``tests/arm/test_batch.py`` asks 1e-10). A
     sub-step away from the stops (kinematics, mass matrix, bias, factorisation, Euler) costs
     about a sixth of one ``pinocchio.aba`` call from Python; four sub-steps with torque and
