@@ -25,12 +25,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from threecc._fit_problem import MODEL_PARAMETERS, Group, Outcome, Problem, Series
 from threecc._params import Params
 from threecc._simulate import METHODS, Trajectory, simulate
 
 #: Parameters that can be fitted: the 3CC-r rates and gains, and the Borg slope.
 FIT_PARAMETERS = ("F", "R", "r", "LD", "LR", "slope")
-MODEL_PARAMETERS = ("F", "R", "r", "LD", "LR")
 #: What an observation can be: a Borg CR10 rating or one compartment, %MVC.
 OBSERVABLES = ("borg", "MF", "MA", "MR")
 BACKENDS = ("scipy", "casadi")
@@ -187,29 +187,7 @@ class Recording:
         object.__setattr__(self, "t_obs", t_obs)
 
 
-@dataclass(frozen=True)
-class _Group:
-    """Observations of one kind in one recording, as indices into its simulation grid."""
-
-    kind: str
-    index: np.ndarray  # int, into the recording's grid
-    t: np.ndarray
-    data: np.ndarray
-    weight: float
-
-
-@dataclass(frozen=True)
-class _Series:
-    """A recording on its simulation grid (load samples and observation times merged)."""
-
-    name: str
-    t: np.ndarray
-    load: np.ndarray
-    state0: tuple[float, float, float] | None
-    groups: tuple[_Group, ...]
-
-
-def _prepare(recording: Recording, name: str, sigma: Mapping[str, float]) -> _Series:
+def _prepare(recording: Recording, name: str, sigma: Mapping[str, float]) -> Series:
     t, load = recording.t, recording.load
     if recording.t_obs is None:
         grid, grid_load, obs_index = t, load, np.arange(t.size)
@@ -227,84 +205,8 @@ def _prepare(recording: Recording, name: str, sigma: Mapping[str, float]) -> _Se
         given = ~np.isnan(values)
         if given.any():
             index = obs_index[given]
-            groups.append(_Group(kind, index, obs_t[given], values[given], 1.0 / sigma[kind]))
-    return _Series(name, grid, grid_load, recording.state0, tuple(groups))
-
-
-@dataclass
-class _Problem:
-    """Everything both backends need: what is free, its box, the data, the fixed values."""
-
-    free: tuple[str, ...]
-    base: Params
-    slope: float
-    lower: np.ndarray  # log bounds of the free parameters
-    upper: np.ndarray
-    series: tuple[_Series, ...]
-    method: str
-    evaluations: int = 0
-    callback: Callable[[int, float], object] | None = None
-    box: dict[str, tuple[float, float]] = field(default_factory=dict)  # the bounds as given
-
-    @property
-    def n_obs(self) -> int:
-        return sum(g.index.size for s in self.series for g in s.groups)
-
-    def values(self, q: np.ndarray) -> dict[str, float]:
-        """Every parameter by name at log-parameters `q` of the free ones."""
-        values = {name: getattr(self.base, name) for name in MODEL_PARAMETERS}
-        values["slope"] = self.slope
-        for name, value in zip(self.free, np.exp(q), strict=True):
-            values[name] = float(value)
-        return values
-
-    def params(self, q: np.ndarray) -> Params:
-        values = self.values(q)
-        return self.base.replace(**{name: values[name] for name in MODEL_PARAMETERS})
-
-    def simulate(self, q: np.ndarray) -> list[Trajectory]:
-        params = self.params(q)
-        return [
-            simulate(s.t, s.load, params, method=self.method, state0=s.state0) for s in self.series
-        ]
-
-    def predictions(self, q: np.ndarray, trajectories=None) -> np.ndarray:
-        """Model values at every observation, in data units, in the order of `observed`."""
-        slope = self.values(q)["slope"]
-        trajectories = self.simulate(q) if trajectories is None else trajectories
-        out = []
-        for series, traj in zip(self.series, trajectories, strict=True):
-            for g in series.groups:
-                column = traj.MF if g.kind == "borg" else getattr(traj, g.kind)
-                out.append(column[g.index] * (slope if g.kind == "borg" else 1.0))
-        return np.concatenate(out)
-
-    def observed(self) -> tuple[np.ndarray, ...]:
-        """``(data, weight, t, kind, recording)`` of every observation, concatenated."""
-        parts = [
-            (
-                g.data,
-                np.full(g.index.size, g.weight),
-                g.t,
-                np.full(g.index.size, g.kind, dtype=object),
-                np.full(g.index.size, i),
-            )
-            for i, s in enumerate(self.series)
-            for g in s.groups
-        ]
-        return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
-
-    def weighted_residuals(self, q: np.ndarray) -> np.ndarray:
-        """``w (model - data)``: the vector whose squared norm the fit minimises."""
-        data, weight, *_ = self._observed
-        e = weight * (self.predictions(q) - data)
-        self.evaluations += 1
-        if self.callback is not None:
-            self.callback(self.evaluations, float(np.sqrt(np.mean(e * e))))
-        return e
-
-    def __post_init__(self) -> None:
-        self._observed = self.observed()
+            groups.append(Group(kind, index, obs_t[given], values[given], 1.0 / sigma[kind]))
+    return Series(name, grid, grid_load, recording.state0, tuple(groups))
 
 
 @dataclass(frozen=True, repr=False)
@@ -689,18 +591,18 @@ def fit(
     Notes
     -----
     **Which backend.** The SciPy backend is the robust default: any simulation method, no
-    set-up cost, and each model evaluation is one compiled simulation (about 1 ms for 15 000
-    samples), so fits of a few parameters take a fraction of a second; its Jacobian costs
+    set-up cost, and each model evaluation is one compiled simulation; its Jacobian costs
     ``2k`` simulations. The CasADi backend differentiates the model exactly (forward
     sensitivities of the discretised model, first and second order), so its gradients and
     standard errors carry no finite-difference error and it needs fewer iterations; but each
-    of its evaluations runs in CasADi's virtual machine, 10 to 60 times slower than the
-    compiled simulator, and with ``method="exact"`` the exact Hessian is the costly part
-    (``hessian="gauss-newton"`` gets to the same optimum several times faster). Prefer it when
-    derivative accuracy matters (many free parameters, standard errors to many digits) or to
-    cross-check a fit. Its ``"exact"`` step follows every switch of the model in closed form,
-    the resting pool running out included (that time by Newton's method, at about seven times
-    the cost per step, so only when the trajectory gets there), except a return from
+    of its evaluations runs in CasADi's virtual machine, much slower than the compiled
+    simulator, and with ``method="exact"`` the exact Hessian is the costly part
+    (``hessian="gauss-newton"`` reaches the same optimum faster). The costs of both are
+    measured by ``benchmarks/bench_fit.py`` and compared in the command line's documentation
+    ("Which backend"). Prefer CasADi when derivative accuracy matters (many free parameters,
+    standard errors to many digits) or to cross-check a fit. Its ``"exact"`` step follows
+    every switch of the model in closed form, the resting pool running out included (that
+    time by Newton's method, built only when the trajectory gets there), except a return from
     exhaustion inside one sample interval; the optimum is checked against
     :func:`threecc.simulate`, and a mismatch is reported as a failure that names the SciPy
     backend.
@@ -782,7 +684,7 @@ def fit(
         start_values[name] = _check_positive(value, f"start[{name!r}]")
     lower, upper = _bounds(free, bounds, method, series, start_values)
     base = params.replace(**{name: start_values[name] for name in MODEL_PARAMETERS})
-    problem = _Problem(
+    problem = Problem(
         free, base, start_values["slope"], lower, upper, series, method, callback=callback
     )
     problem.box = {name: tuple(dict(bounds or {}).get(name, DEFAULT_BOUNDS[name])) for name in free}
@@ -799,24 +701,14 @@ def fit(
     if backend == "scipy":
         outcome = _solve_scipy(problem, q0, max_iter, tol)
     else:
+        # CasADi is an optional dependency: loaded only when its backend is asked for.
         from threecc._fit_casadi import solve
 
         outcome = solve(problem, q0, max_iter, tol, hessian)
     return _finish(problem, outcome, confidence, backend, time.perf_counter() - started)
 
 
-@dataclass(frozen=True)
-class _Outcome:
-    q: np.ndarray
-    jacobian: np.ndarray  # of the weighted residuals with respect to q, shape (m, k)
-    success: bool
-    message: str
-    nfev: int
-    niter: int
-    trajectories: list[Trajectory] | None = None
-
-
-def _solve_scipy(problem: _Problem, q0, max_iter, tol) -> _Outcome:
+def _solve_scipy(problem: Problem, q0, max_iter, tol) -> Outcome:
     from scipy.optimize import least_squares
 
     k = len(problem.free)
@@ -834,7 +726,7 @@ def _solve_scipy(problem: _Problem, q0, max_iter, tol) -> _Outcome:
         gtol=tol,
         max_nfev=max_iter if max_iter is not None else 200 * (k + 1),
     )
-    return _Outcome(
+    return Outcome(
         q=solution.x,
         jacobian=np.atleast_2d(solution.jac),
         success=bool(solution.success),
@@ -859,7 +751,7 @@ def _log_covariance(e: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return covariance, undetermined
 
 
-def _finish(problem: _Problem, outcome: _Outcome, confidence, backend, elapsed) -> FitResult:
+def _finish(problem: Problem, outcome: Outcome, confidence, backend, elapsed) -> FitResult:
     from scipy.stats import t as student
 
     q = outcome.q

@@ -40,7 +40,7 @@ import casadi as ca
 import numpy as np
 
 from threecc._casadi import SymbolicParams, symbolic_derivatives
-from threecc._fit import MODEL_PARAMETERS, _Outcome, _Problem
+from threecc._fit_problem import MODEL_PARAMETERS, Outcome, Problem
 from threecc._model import DRIVE, LIMITED, RELAX, coefficients
 
 #: Hessians the CasADi backend can give IPOPT.
@@ -186,7 +186,7 @@ class _Layout:
         return 2 + 2 * self.k + c * self.k * self.k + a + self.k * b
 
 
-def _step_functions(problem: _Problem, dynamic: list[str], exhaustion: bool = False):
+def _step_functions(problem: Problem, dynamic: list[str], exhaustion: bool = False):
     """SX step functions of the state, with first and with second sensitivities."""
     k = len(dynamic)
     x = ca.SX.sym("x", 2)
@@ -226,7 +226,7 @@ def _step_functions(problem: _Problem, dynamic: list[str], exhaustion: bool = Fa
 class _Model:
     """The discretised model with its sensitivities, evaluated at the observed samples."""
 
-    def __init__(self, problem: _Problem, exhaustion: bool = False):
+    def __init__(self, problem: Problem, exhaustion: bool = False):
         self.problem = problem
         self.dynamic = [name for name in problem.free if name in MODEL_PARAMETERS]
         *self._steps, self.layout = _step_functions(problem, self.dynamic, exhaustion)
@@ -466,7 +466,7 @@ def _exhausted(trajectories) -> bool:
     return any(np.any((tr.MF >= 100.0 - tr.load) & (tr.MA < tr.load)) for tr in trajectories)
 
 
-def solve(problem: _Problem, q0: np.ndarray, max_iter, tol, hessian: str = "exact") -> _Outcome:
+def solve(problem: Problem, q0: np.ndarray, max_iter, tol, hessian: str = "exact") -> Outcome:
     """Fit with IPOPT; returns the optimum, the exact Jacobian there and the solver's verdict.
 
     The ``"exact"`` step that can enter the LIMITED regime costs several times more per
@@ -483,7 +483,7 @@ def solve(problem: _Problem, q0: np.ndarray, max_iter, tol, hessian: str = "exac
         outcome = dataclasses.replace(
             outcome, niter=outcome.niter + used, nfev=outcome.nfev + evaluations
         )
-    return _Outcome(
+    return Outcome(
         q=outcome.q,
         jacobian=outcome.jacobian,
         success=outcome.success,
@@ -506,7 +506,7 @@ class _Attempt:
     mismatch: bool
 
 
-def _solve(problem: _Problem, q0, budget: int, tol, hessian: str, exhaustion: bool) -> _Attempt:
+def _solve(problem: Problem, q0, budget: int, tol, hessian: str, exhaustion: bool) -> _Attempt:
     k = len(problem.free)
     model = _Model(problem, exhaustion)
     oracle = _Oracle(model, hessian, problem.callback)

@@ -7,7 +7,8 @@ import pytest
 
 from arm.mocap import read_jang2017_result
 from threecc import IdentifiabilityWarning, Params, Recording, fit, simulate
-from threecc._fit import _prepare, _Problem
+from threecc._fit import _prepare
+from threecc._fit_problem import Problem
 
 THESIS = Params.preset("cheema2020")
 OBSERVABLES = {"borg": 1.0, "MF": 1.0, "MA": 1.0, "MR": 1.0}
@@ -270,7 +271,7 @@ def test_casadi_model_and_its_derivatives_match_the_simulator():
             if method == "euler":
                 rec = Recording(np.arange(n) * 0.02, load, MF=np.full(n, 1.0), MA=np.full(n, 1.0))
             series = (_prepare(rec, "test", OBSERVABLES),)
-            problem = _Problem(
+            problem = Problem(
                 free, params, 0.3, np.full(5, -20.0), np.full(5, 20.0), series, method
             )
             q = np.log([getattr(params, name) for name in free])
@@ -304,7 +305,7 @@ def test_noisy_loads_make_the_objective_kinked():
     load = np.clip(25.0 + 15.0 * np.sin(t / 7.0) + rng.normal(0.0, 3.0, t.size), 0.0, 100.0)
     rec = Recording(t, load, MF=simulate(t, load, THESIS).MF + 0.5)
     series = (_prepare(rec, "kinks", OBSERVABLES),)
-    problem = _Problem(("LD",), THESIS, 0.3, np.array([-5.0]), np.array([5.0]), series, "exact")
+    problem = Problem(("LD",), THESIS, 0.3, np.array([-5.0]), np.array([5.0]), series, "exact")
 
     def cost(q):
         e = problem.weighted_residuals(np.array([q]))
