@@ -7,7 +7,14 @@ rotations) and elbow flexion, personalised by an :class:`Anthropometry` (de Leva
 """
 
 from arm import data, mocap, population
-from arm._anthropometry import DE_LEVA, Anthropometry, Segment
+from arm._anthropometry import (
+    DE_LEVA,
+    THESIS_BODY_MASS,
+    THESIS_LENGTHS,
+    THESIS_SHOULDER_MVT,
+    Anthropometry,
+    Segment,
+)
 from arm._batch import ArmBatch
 from arm._model import (
     ANATOMICAL_LIMITS,
@@ -16,6 +23,7 @@ from arm._model import (
     Arm,
     ArmPositions,
     SegmentState,
+    rebuild_arm,
     world_joint_moment,
 )
 from threecc import __version__ as __version__  # one distribution, one version
@@ -25,6 +33,9 @@ __all__ = [
     "DE_LEVA",
     "JOINTS",
     "JOINT_LIMITS",
+    "THESIS_BODY_MASS",
+    "THESIS_LENGTHS",
+    "THESIS_SHOULDER_MVT",
     "Anthropometry",
     "Arm",
     "ArmBatch",
@@ -34,5 +45,6 @@ __all__ = [
     "data",
     "mocap",
     "population",
+    "rebuild_arm",
     "world_joint_moment",
 ]

@@ -28,9 +28,12 @@ DE_LEVA = {
 }
 
 # The thesis's average person and agent distribution (thesis §4.2, Table 4.2; REFERENCES.md §3).
+#: The thesis's segment lengths, m (every agent has them): upper arm, lower arm, hand.
 THESIS_LENGTHS = {"upper_arm": 0.2906, "lower_arm": 0.2944, "hand": 0.21}
-THESIS_BODY_MASS = {"male": (80.0, 1.0), "female": (65.0, 1.0)}  # kg: mean, standard deviation
-THESIS_SHOULDER_MVT = {"male": (54.9, 1.0), "female": (29.2, 1.0)}  # N·m: mean, std
+#: The thesis's body mass per sex, kg: ``(mean, standard deviation)`` of its agent distribution.
+THESIS_BODY_MASS = {"male": (80.0, 1.0), "female": (65.0, 1.0)}
+#: The thesis's shoulder MVT per sex, N·m: ``(mean, standard deviation)``.
+THESIS_SHOULDER_MVT = {"male": (54.9, 1.0), "female": (29.2, 1.0)}
 THESIS_ELBOW_OFFSET = (0.0, 10.0)  # N·m: elbow MVT = shoulder MVT + U(low, high)
 # Without a measured elbow MVT, the mean of the thesis's offset distribution is used.
 DEFAULT_ELBOW_OFFSET = 0.5 * (THESIS_ELBOW_OFFSET[0] + THESIS_ELBOW_OFFSET[1])

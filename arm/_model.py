@@ -223,7 +223,7 @@ class Arm:
         # Rebuild rather than copy: the live references into Data (above) would otherwise
         # point into a detached copy after unpickling.
         limits = (self.lower.copy(), self.upper.copy())
-        return (_rebuild_arm, (self.anthropometry, self.damping.copy(), self.armature, limits))
+        return (rebuild_arm, (self.anthropometry, self.damping.copy(), self.armature, limits))
 
     # ------------------------------------------------------------------ construction
 
@@ -338,7 +338,8 @@ class Arm:
             ``[0:9]`` elbow, wrist and fingertip positions relative to the shoulder, m;
             ``[9:12]`` upper-arm and ``[12:15]`` lower-arm centre-of-mass velocities, m/s;
             ``[15:18]`` upper-arm and ``[18:21]`` lower-arm angular velocities, rad/s; all in
-            world axes. About 1 µs. :meth:`segments` returns the same with names.
+            world axes. :meth:`segments` returns the same with names (the cost of both:
+            ``benchmarks/bench_arm.py``).
         """
         if out is None:
             out = np.empty(_kernels.OBSERVATION_SIZE)
@@ -600,10 +601,23 @@ class Arm:
         )
 
 
-def _rebuild_arm(
+def rebuild_arm(
     anthropometry: Anthropometry, damping: np.ndarray, armature: float, limits=None
 ) -> Arm:
-    """Unpickle an :class:`Arm` by building it anew (see ``Arm.__reduce__``)."""
+    """An :class:`Arm` built anew from the arguments of ``Arm.__reduce__``.
+
+    How an arm is pickled, and how :mod:`rl.snapshot` saves one as data: rebuilt rather than
+    copied, so that the live references into its Pinocchio data stay valid.
+
+    Parameters
+    ----------
+    anthropometry : Anthropometry
+    damping : ndarray, shape (4,)
+        Passive joint damping, N·m·s/rad.
+    armature : float
+    limits : (ndarray, ndarray), optional
+        Lower and upper joint limits, rad; default the model's.
+    """
     return Arm(
         anthropometry,
         damping=damping,

@@ -25,7 +25,7 @@ import pinocchio as pin
 import rl
 from rl import _kernels as K
 from rl.env import check_action
-from threecc import _kernels as threecc_kernels
+from threecc import kernels as threecc_kernels
 
 REPEATS = 3
 SINGLE_STEPS = 4000

@@ -33,9 +33,9 @@ from rl._task import (
     sample_periods,
     target_positions,
 )
-from threecc import _kernels as threecc_kernels
-from threecc._model import model_constants
-from threecc._simulate import _step_error
+from threecc import kernels as threecc_kernels
+from threecc.kernels import model_constants
+from threecc.kernels import step_error as _step_error
 
 EFFORTS = {"3cc-r": K.EFFORT_3CCR, "instantaneous": K.EFFORT_INSTANTANEOUS}
 #: τ_F when not given: the thesis's best for 3CC-r, and the middle of its sweet spot

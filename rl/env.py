@@ -210,8 +210,8 @@ class PointingEnv(gym.Env):
         displacement under a held torque by ``1/substeps`` in the first period, so with one
         or two sub-steps the arm answers a torque up to twice as strongly as it should and
         the stiff PD controller above goes unstable; from four on, its reach times,
-        distances and fatigue agree with 40 sub-steps to 0.05 s, 2 mm and 3 %. Each sub-step
-        costs about 0.4 µs per arm (``benchmarks/bench_env.py``).
+        distances and fatigue agree with 40 sub-steps to 0.05 s, 2 mm and 3 %. The cost of a
+        sub-step per arm is measured by ``benchmarks/bench_arm.py``.
     fatigue_params : threecc.Params, optional
         3CC-r parameters; default ``threecc.Params.preset("cheema2020")``.
     sex : {None, "male", "female"}, default None

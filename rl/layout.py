@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arm._anthropometry import THESIS_BODY_MASS, THESIS_LENGTHS, THESIS_SHOULDER_MVT
+from arm import THESIS_BODY_MASS, THESIS_LENGTHS, THESIS_SHOULDER_MVT
 from rl._task import (
     AMPLITUDE,
     TARGET_WIDTH,

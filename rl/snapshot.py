@@ -53,7 +53,6 @@ import numpy as np
 
 import arm
 import threecc
-from arm import _model as _arm_model
 from rl._core import PointingCore
 from rl._task import Schedule, Zone
 
@@ -260,8 +259,8 @@ class _Capture:
 
     def _arm(self, ident: int, value: arm.Arm, where: str) -> dict[str, Any]:
         build, args = value.__reduce__()
-        if build is not _arm_model._rebuild_arm:  # pragma: no cover - arm changed its pickling
-            raise ValueError(f"{where}: arm.Arm no longer rebuilds with _rebuild_arm")
+        if build is not arm.rebuild_arm:  # pragma: no cover - arm changed its pickling
+            raise ValueError(f"{where}: arm.Arm no longer rebuilds with arm.rebuild_arm")
         return {"kind": "arm", "id": ident, "args": self._items(args, f"{where}.<build>")}
 
     def _object(self, ident: int, value: Any, where: str) -> dict[str, Any]:
@@ -481,7 +480,7 @@ class _Restore:
     def _arm(self, node: dict, fresh: Any, where: str) -> arm.Arm:
         args = self._items(node["args"], _MISSING, f"{where}.<build>")
         try:
-            return self._keep(node, _arm_model._rebuild_arm(*args))
+            return self._keep(node, arm.rebuild_arm(*args))
         except (TypeError, ValueError) as error:
             raise ValueError(f"{where}: cannot rebuild the arm: {error}") from None
 

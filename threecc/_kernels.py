@@ -307,7 +307,7 @@ def step_serial(
     """Exact step of elements ``start:stop`` of 1-D arrays, into ``out_*``.
 
     A scalar time step comes as an array of one element. No default arguments: numba's
-    dispatch of omitted arguments costs tens of µs.
+    dispatch of omitted arguments would cost more than the step of a few models.
     """
     uniform = dt.size == 1
     for i in range(start, stop):

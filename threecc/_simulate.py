@@ -14,6 +14,7 @@ from threecc._csv import format_trajectories
 from threecc._model import RELAX, State, model_constants, next_regime, regime, rhs
 from threecc._params import Params
 from threecc.files import write_text
+from threecc.kernels import step_error
 
 METHODS = ("exact", "scipy", "casadi", "euler")
 REST_STATE = (0.0, 0.0, 100.0)
@@ -413,17 +414,7 @@ def step(state, load, dt, params: Params) -> State:
     )
     if status != _kernels.OK:
         j = 0 if status == _kernels.BAD_DT and dt.size == 1 else i
-        raise ValueError(_step_error(status, MA[i], MF[i], MR[i], load[i], dt[j]))
+        raise ValueError(step_error(status, MA[i], MF[i], MR[i], load[i], dt[j]))
     if len(shape) == 1:
         return State(out[0], out[1], out[2])
     return State(out[0].reshape(shape), out[1].reshape(shape), out[2].reshape(shape))
-
-
-def _step_error(status, MA, MF, MR, load, dt) -> str:
-    if status == _kernels.BAD_LOAD:
-        return f"load must be finite and within [0, 100] %MVC, got {load!r}"
-    if status == _kernels.BAD_DT:
-        return f"dt must be finite and >= 0 s, got {dt!r}"
-    if status == _kernels.BAD_STATE:
-        return f"state: MA, MF, MR must be finite and within [0, 100] %MVC, got {(MA, MF, MR)!r}"
-    return f"state: MA + MF + MR must be 100 %MVC, got {MA + MF + MR!r}"
