@@ -3,8 +3,6 @@
 Loads and compartments are in %MVC (0 to 100), time in seconds.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
 from threecc._borg import BORG_ANCHORS, borg
 from threecc._csv import CSVTable, read_csv
 from threecc._endurance import endurance_time, frey_law_avin_endurance, rohmert_endurance
@@ -12,12 +10,7 @@ from threecc._fit import FitResult, IdentifiabilityWarning, Recording, fit
 from threecc._model import State, rhs
 from threecc._params import Params, presets
 from threecc._simulate import METHODS, Trajectory, simulate, step
-
-try:
-    # One version for the distribution's four packages: pyproject.toml's, as installed.
-    __version__ = version("midair-fatigue")
-except PackageNotFoundError:  # a source tree on sys.path that was never installed
-    __version__ = "0+unknown"
+from threecc._version import __version__ as __version__
 
 __all__ = [
     "BORG_ANCHORS",

@@ -32,13 +32,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from threecc.command_line import UsageError
+
 COLUMNS = ("time", "load", "torque", "borg", "MF", "MA", "MR", "recording")
 OBSERVATION_COLUMNS = ("borg", "MF", "MA", "MR")
 _CANONICAL = {name.lower(): name for name in COLUMNS}
-
-
-class InputError(ValueError):
-    """Bad input the user can fix; the message is one line, meant for the terminal."""
 
 
 @dataclass
@@ -86,11 +84,11 @@ def _number(cell: str, line: int, column: str, path: str) -> float:
     try:
         value = float(cell)
     except ValueError:
-        raise InputError(
+        raise UsageError(
             f"{path}, line {line}, column {column!r}: {cell!r} is not a number"
         ) from None
     if not math.isfinite(value):
-        raise InputError(f"{path}, line {line}, column {column!r}: {cell!r} is not finite")
+        raise UsageError(f"{path}, line {line}, column {column!r}: {cell!r} is not finite")
     return value
 
 
@@ -110,8 +108,8 @@ def read_csv(path: str | os.PathLike, *, mvt: float | None = None) -> CSVTable:
     Raises
     ------
     ValueError
-        For every problem, with the file, line and column in the message (an ``InputError``,
-        the command line's one-line message).
+        For every problem, with the file, line and column in the message (a
+        :class:`threecc.command_line.UsageError`, the command line's one-line message).
 
     Examples
     --------
@@ -129,20 +127,20 @@ def read_csv(path: str | os.PathLike, *, mvt: float | None = None) -> CSVTable:
         with open(path, "rb") as handle:
             raw = handle.read()
     except OSError as error:
-        raise InputError(f"cannot read {path!r}: {error.strerror}") from None
+        raise UsageError(f"cannot read {path!r}: {error.strerror}") from None
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as error:
-        raise InputError(
+        raise UsageError(
             f"{path}: not UTF-8 text (byte 0x{raw[error.start]:02x} at offset {error.start})"
         ) from None
     try:
         rows = list(csv.reader(io.StringIO(text)))
     except csv.Error as error:
-        raise InputError(f"{path}: not valid CSV: {error}") from None
+        raise UsageError(f"{path}: not valid CSV: {error}") from None
     numbered = [(i + 1, row) for i, row in enumerate(rows) if any(c.strip() for c in row)]
     if not numbered:
-        raise InputError(f"{path}: the file is empty; it needs a header row and data rows")
+        raise UsageError(f"{path}: the file is empty; it needs a header row and data rows")
     header_line, header = numbered[0]
     columns = []
     for cell in header:
@@ -150,57 +148,57 @@ def read_csv(path: str | os.PathLike, *, mvt: float | None = None) -> CSVTable:
         canonical = _CANONICAL.get(name.lower())
         if canonical is None:
             shown = name if name else "(blank)"
-            raise InputError(
+            raise UsageError(
                 f"{path}, line {header_line}: unknown column {shown!r}{_suggest(name)}; "
                 f"columns are {', '.join(COLUMNS)}"
             )
         if canonical in columns:
-            raise InputError(f"{path}, line {header_line}: column {canonical!r} appears twice")
+            raise UsageError(f"{path}, line {header_line}: column {canonical!r} appears twice")
         columns.append(canonical)
     if "time" not in columns:
-        raise InputError(f"{path}: missing column 'time' (s)")
+        raise UsageError(f"{path}: missing column 'time' (s)")
     if "load" in columns and "torque" in columns:
-        raise InputError(f"{path}: give either a 'load' or a 'torque' column, not both")
+        raise UsageError(f"{path}: give either a 'load' or a 'torque' column, not both")
     if "load" not in columns and "torque" not in columns:
-        raise InputError(f"{path}: missing column 'load' (%MVC) or 'torque' (N·m, with --mvt)")
+        raise UsageError(f"{path}: missing column 'load' (%MVC) or 'torque' (N·m, with --mvt)")
     load_column = "load" if "load" in columns else "torque"
     if load_column == "torque" and mvt is None:
-        raise InputError(f"{path}: a 'torque' column needs --mvt (the maximum torque, N·m)")
+        raise UsageError(f"{path}: a 'torque' column needs --mvt (the maximum torque, N·m)")
     if load_column == "load" and mvt is not None:
-        raise InputError(f"{path}: --mvt applies to a 'torque' column; this file has 'load'")
+        raise UsageError(f"{path}: --mvt applies to a 'torque' column; this file has 'load'")
     data_rows = numbered[1:]
     if not data_rows:
-        raise InputError(f"{path}: no data rows after the header")
+        raise UsageError(f"{path}: no data rows after the header")
 
     table = CSVTable(path=path, has_recording_column="recording" in columns)
     index_of: dict[str, int] = {}
     collected: list[dict] = []
     for line, row in data_rows:
         if len(row) != len(columns):
-            raise InputError(
+            raise UsageError(
                 f"{path}, line {line}: {len(row)} cells, but the header has {len(columns)}"
             )
         cells = {name: cell.strip() for name, cell in zip(columns, row, strict=True)}
         name = cells.get("recording", "")
         if table.has_recording_column and not name:
-            raise InputError(f"{path}, line {line}: blank 'recording' id")
+            raise UsageError(f"{path}, line {line}: blank 'recording' id")
         if name not in index_of:
             index_of[name] = len(collected)
             collected.append({"t": [], "load": [], "lines": [], "obs": {}})
         rec = collected[index_of[name]]
         label = f" of recording {name!r}" if name else ""
         if not cells["time"]:
-            raise InputError(f"{path}, line {line}: blank 'time'")
+            raise UsageError(f"{path}, line {line}: blank 'time'")
         time = _number(cells["time"], line, "time", path)
         if rec["t"] and not time > rec["t"][-1]:
-            raise InputError(
+            raise UsageError(
                 f"{path}, line {line}: time {cells['time']} does not increase (the previous "
                 f"row{label}, line {rec['lines'][-1]}, has {rec['t'][-1]:g} s)"
             )
         cell = cells[load_column]
         if not cell:
             if not rec["load"]:
-                raise InputError(
+                raise UsageError(
                     f"{path}, line {line}: blank {load_column!r} in the first row{label}; "
                     "a blank load continues the previous one, so the first needs a value"
                 )
@@ -210,14 +208,14 @@ def read_csv(path: str | os.PathLike, *, mvt: float | None = None) -> CSVTable:
             if load_column == "torque":
                 load = 100.0 * value / mvt
                 if not 0.0 <= load <= 100.0:
-                    raise InputError(
+                    raise UsageError(
                         f"{path}, line {line}: torque {cell} N·m is {load:.4g} %MVC of --mvt "
                         f"{mvt:g} N·m, outside [0, 100]"
                     )
             else:
                 load = value
                 if not 0.0 <= load <= 100.0:
-                    raise InputError(f"{path}, line {line}: load {cell} is outside [0, 100] %MVC")
+                    raise UsageError(f"{path}, line {line}: load {cell} is outside [0, 100] %MVC")
         for kind in OBSERVATION_COLUMNS:
             if kind not in columns:
                 continue
@@ -227,9 +225,9 @@ def read_csv(path: str | os.PathLike, *, mvt: float | None = None) -> CSVTable:
             else:
                 value = _number(cell, line, kind, path)
                 if kind == "borg" and value < 0.0:
-                    raise InputError(f"{path}, line {line}: borg rating {cell} is negative")
+                    raise UsageError(f"{path}, line {line}: borg rating {cell} is negative")
                 if kind != "borg" and not 0.0 <= value <= 100.0:
-                    raise InputError(f"{path}, line {line}: {kind} {cell} is outside [0, 100] %MVC")
+                    raise UsageError(f"{path}, line {line}: {kind} {cell} is outside [0, 100] %MVC")
             rec["obs"].setdefault(kind, []).append(value)
         rec["t"].append(time)
         rec["load"].append(load)
@@ -237,7 +235,7 @@ def read_csv(path: str | os.PathLike, *, mvt: float | None = None) -> CSVTable:
     for name, rec in zip(index_of, collected, strict=True):
         if len(rec["t"]) < 2:
             which = f"recording {name!r}" if name else "the file"
-            raise InputError(f"{path}: {which} has a single row; it needs at least two times")
+            raise UsageError(f"{path}: {which} has a single row; it needs at least two times")
         table.names.append(name)
         table.t.append(np.array(rec["t"]))
         table.load.append(np.array(rec["load"]))
@@ -289,16 +287,16 @@ def check_output(path: str, inputs: list[str], option: str) -> None:
     """Refuse outputs that would overwrite an input or cannot be written."""
     for source in inputs:
         if same_file(path, source):
-            raise InputError(f"{option} {path!r} is an input file; refusing to overwrite it")
+            raise UsageError(f"{option} {path!r} is an input file; refusing to overwrite it")
     if os.path.isdir(path):
-        raise InputError(f"{option} {path!r} is a directory")
+        raise UsageError(f"{option} {path!r} is a directory")
     if os.path.exists(path) and not stat.S_ISREG(os.stat(path).st_mode):
         # A device or pipe is written in place (threecc.files), so its own permission counts.
         if not os.access(path, os.W_OK):
-            raise InputError(f"{option} {path!r} is not writable")
+            raise UsageError(f"{option} {path!r} is not writable")
         return
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
-        raise InputError(f"{option} {path!r}: the directory {folder!r} does not exist")
+        raise UsageError(f"{option} {path!r}: the directory {folder!r} does not exist")
     if not os.access(folder, os.W_OK):
-        raise InputError(f"{option} {path!r}: the directory {folder!r} is not writable")
+        raise UsageError(f"{option} {path!r}: the directory {folder!r} is not writable")

@@ -18,10 +18,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from threecc._csv import InputError, check_output, format_trajectories, read_csv
+from threecc._csv import check_output, format_trajectories, read_csv
 from threecc._fit import FIT_PARAMETERS
 from threecc._params import Params, presets
-from threecc.command_line import EXIT_USAGE, ArgumentParser
+from threecc.command_line import ArgumentParser, UsageError, run_command
 
 CSV_HELP = """\
 input CSV (comma-separated, UTF-8, one header row; column names case-insensitive):
@@ -56,7 +56,7 @@ def _pairs(text: str, option: str) -> dict[str, str]:
     for item in filter(None, (part.strip() for part in text.split(","))):
         name, sep, value = item.partition("=")
         if not sep or not name.strip() or not value.strip():
-            raise InputError(f"{option}: expected NAME=VALUE[,NAME=VALUE...], got {item!r}")
+            raise UsageError(f"{option}: expected NAME=VALUE[,NAME=VALUE...], got {item!r}")
         pairs[name.strip()] = value.strip()
     return pairs
 
@@ -65,9 +65,9 @@ def _float(text: str, option: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise InputError(f"{option}: {text!r} is not a number") from None
+        raise UsageError(f"{option}: {text!r} is not a number") from None
     if not math.isfinite(value):
-        raise InputError(f"{option}: {text!r} is not finite")
+        raise UsageError(f"{option}: {text!r} is not finite")
     return value
 
 
@@ -76,18 +76,18 @@ def _params(args) -> tuple[Params, float]:
     try:
         params = Params.preset(args.preset)
     except ValueError as error:
-        raise InputError(f"--preset: {error}") from None
+        raise UsageError(f"--preset: {error}") from None
     changes = {}
     slope = 0.3
     for name, value in _pairs(args.set or "", "--set").items():
         if name not in ("F", "R", "r", "LD", "LR", "slope"):
-            raise InputError(
+            raise UsageError(
                 f"--set: unknown parameter {name!r}; choose from F, R, r, LD, LR, slope"
             )
         number = _float(value, f"--set {name}")
         if name == "slope":
             if number <= 0.0:
-                raise InputError(f"--set slope: must be positive, got {value}")
+                raise UsageError(f"--set slope: must be positive, got {value}")
             slope = number
         else:
             changes[name] = number
@@ -96,7 +96,7 @@ def _params(args) -> tuple[Params, float]:
     try:
         return params.replace(**changes), slope
     except ValueError as error:
-        raise InputError(f"--set: {error}") from None
+        raise UsageError(f"--set: {error}") from None
 
 
 class _Progress:
@@ -138,7 +138,7 @@ def _check_plot_path(path: str, inputs: list[str]) -> None:
     suffix = _suffix(path)
     formats = _plot_formats()
     if suffix not in formats:
-        raise InputError(
+        raise UsageError(
             f"--plot {path!r}: unknown image format {suffix or '(none)'!r}; use one of "
             + ", ".join(sorted(formats))
         )
@@ -166,7 +166,7 @@ def _write_outputs(outputs: list[tuple[str, Callable[[str], None]]]) -> None:
     except OSError as error:
         # A device written in place (ENOSPC from /dev/full) or a file system that filled up.
         where = current or error.filename or ", ".join(path for path, _ in outputs)
-        raise InputError(f"cannot write {where!r}: {error.strerror or error}") from None
+        raise UsageError(f"cannot write {where!r}: {error.strerror or error}") from None
 
 
 def _recordings(table, slope_free: bool):
@@ -179,7 +179,7 @@ def _recordings(table, slope_free: bool):
         label = name or None
         if not any(np.any(~np.isnan(values)) for values in observed.values()):
             which = f"recording {name!r}" if name else table.path
-            raise InputError(
+            raise UsageError(
                 f"{which}: no observations; give at least one value in a borg, MF, MA or MR column"
             )
         recordings.append(Recording(t, load, name=label, **observed))
@@ -250,30 +250,30 @@ def _run_fit(args) -> int:
 
     mvt = None if args.mvt is None else _float(args.mvt, "--mvt")
     if mvt is not None and mvt <= 0.0:
-        raise InputError(f"--mvt: must be positive, got {args.mvt}")
+        raise UsageError(f"--mvt: must be positive, got {args.mvt}")
     for path, option in ((args.out, "--out"), (args.plot, "--plot")):
         if path is not None and option == "--out":
             check_output(path, [args.data], option)
     if args.plot is not None:
         _check_plot_path(args.plot, [args.data])
     if args.out is not None and args.plot is not None and args.out == args.plot:
-        raise InputError("--out and --plot name the same file")
+        raise UsageError("--out and --plot name the same file")
     params, slope = _params(args)
     free = [name.strip() for name in args.free.split(",") if name.strip()]
     for name in free:
         if name not in FIT_PARAMETERS:
             close = difflib.get_close_matches(name, FIT_PARAMETERS, n=1, cutoff=0.5)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise InputError(
+            raise UsageError(
                 f"--free: unknown parameter {name!r}{hint}; choose from {', '.join(FIT_PARAMETERS)}"
             )
     if not free:
-        raise InputError(f"--free: name at least one of {', '.join(FIT_PARAMETERS)}")
+        raise UsageError(f"--free: name at least one of {', '.join(FIT_PARAMETERS)}")
     bounds = {}
     for name, value in _pairs(args.bounds or "", "--bounds").items():
         low, sep, high = value.partition(":")
         if not sep:
-            raise InputError(f"--bounds {name}: expected LOW:HIGH, got {value!r}")
+            raise UsageError(f"--bounds {name}: expected LOW:HIGH, got {value!r}")
         bounds[name] = (_float(low, f"--bounds {name}"), _float(high, f"--bounds {name}"))
     sigma = {
         name: _float(value, f"--sigma {name}")
@@ -281,9 +281,9 @@ def _run_fit(args) -> int:
     }
     confidence = _float(args.confidence, "--confidence")
     if not 0.0 < confidence < 1.0:
-        raise InputError(f"--confidence: must be in (0, 1), got {args.confidence}")
+        raise UsageError(f"--confidence: must be in (0, 1), got {args.confidence}")
     if args.max_iter is not None and args.max_iter < 1:
-        raise InputError(f"--max-iter: must be a positive integer, got {args.max_iter}")
+        raise UsageError(f"--max-iter: must be a positive integer, got {args.max_iter}")
     table = read_csv(args.data, mvt=mvt)
     recordings = _recordings(table, "slope" in free)
     progress = _Progress("never" if args.quiet else ("always" if args.progress else "auto"))
@@ -306,11 +306,11 @@ def _run_fit(args) -> int:
                 callback=progress,
             )
         except ValueError as error:
-            raise InputError(str(error)) from None
+            raise UsageError(str(error)) from None
         finally:
             progress.close()
     if not result.success:
-        raise InputError(
+        raise UsageError(
             f"the fit did not converge: {result.message} (try --max-iter, other starting "
             "values with --set, or fewer --free parameters)"
         )
@@ -381,13 +381,13 @@ def _run_simulate(args) -> int:
 
     mvt = None if args.mvt is None else _float(args.mvt, "--mvt")
     if mvt is not None and mvt <= 0.0:
-        raise InputError(f"--mvt: must be positive, got {args.mvt}")
+        raise UsageError(f"--mvt: must be positive, got {args.mvt}")
     if args.out is not None:
         check_output(args.out, [args.loads], "--out")
     if args.plot is not None:
         _check_plot_path(args.plot, [args.loads])
     if args.out is not None and args.plot is not None and args.out == args.plot:
-        raise InputError("--out and --plot name the same file")
+        raise UsageError("--out and --plot name the same file")
     params, slope = _params(args)
     table = read_csv(args.loads, mvt=mvt)
     trajectories = []
@@ -395,7 +395,7 @@ def _run_simulate(args) -> int:
         try:
             trajectories.append(simulate(t, load, params, method=args.method))
         except ValueError as error:
-            raise InputError(str(error)) from None
+            raise UsageError(str(error)) from None
     names = table.names if table.has_recording_column else None
     text = format_trajectories(trajectories, names=names, slope=slope)
     outputs = []
@@ -416,10 +416,10 @@ def _run_endurance(args) -> int:
     params, _ = _params(args)
     loads = [_float(item.strip(), "--load") for item in args.load.split(",") if item.strip()]
     if not loads:
-        raise InputError("--load: give at least one load, e.g. --load 20,50,80")
+        raise UsageError("--load: give at least one load, e.g. --load 20,50,80")
     for load in loads:
         if not 0.0 <= load <= 100.0:
-            raise InputError(f"--load: {load:g} is outside [0, 100] %MVC")
+            raise UsageError(f"--load: {load:g} is outside [0, 100] %MVC")
     print(f"endurance times of {args.preset} ({params.threshold_load:.4g} %MVC held forever)")
     print(f"{'load (%MVC)':>12}  {'time (s)':>10}  {'(min:s)':>8}")
     for load in loads:
@@ -578,13 +578,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             # Overflow and the like at extreme parameters end in inf or a refused result, both
             # reported in words; NumPy's warning text would only add a confusing line.
             warnings.simplefilter("ignore", RuntimeWarning)
-            return args.run(args)
-    except InputError as error:
-        print(f"threecc {args.command}: error: {error}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print(f"threecc {args.command}: interrupted", file=sys.stderr)
-        return 130
+            return run_command(f"threecc {args.command}", args.run, args)
     except BrokenPipeError:
         return 0
     except Exception as error:  # the tool's promise: no traceback, and a distinct status

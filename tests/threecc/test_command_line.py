@@ -1,12 +1,22 @@
 """threecc.command_line: the conventions every command line of the project shares."""
 
+import argparse
+import os
 import subprocess
 import sys
 
 import pytest
 
 import threecc
-from threecc.command_line import ArgumentParser
+from threecc.command_line import (
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    ArgumentParser,
+    UsageError,
+    check_output_folder,
+    json_object,
+    run_command,
+)
 
 
 def parser_with_subcommand():
@@ -95,3 +105,62 @@ def test_subjects_with_a_minus_sign_reach_the_subjects_check():
     assert "--subjects" in result.stderr and "-1,2" in result.stderr
     assert "expected one argument" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_run_command_reports_a_usage_error_in_one_line(capsys):
+    def fails(name):
+        raise UsageError(f"--seed must be >= 0, got {name}")
+
+    assert run_command("tool study", fails, "-1") == EXIT_USAGE
+    assert capsys.readouterr().err == "tool study: error: --seed must be >= 0, got -1\n"
+
+
+def test_run_command_passes_the_status_and_reports_an_interruption(capsys):
+    assert run_command("tool study", lambda: 3) == 3
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    assert run_command("tool study", interrupted) == EXIT_INTERRUPTED
+    assert capsys.readouterr().err == "tool study: interrupted\n"
+
+
+def test_run_command_lets_other_errors_through():
+    def broken():
+        raise RuntimeError("a bug")
+
+    with pytest.raises(RuntimeError, match="a bug"):
+        run_command("tool study", broken)
+
+
+def test_json_object_accepts_only_an_object():
+    assert json_object('{"tau_f": 0.1, "effort": "3cc-r"}') == {"tau_f": 0.1, "effort": "3cc-r"}
+    with pytest.raises(argparse.ArgumentTypeError, match="not JSON"):
+        json_object("{tau_f: 0.1}")
+    with pytest.raises(argparse.ArgumentTypeError, match="must be a JSON object"):
+        json_object("[0.1]")
+
+
+def test_check_output_folder_takes_a_folder_to_be_made(tmp_path):
+    assert check_output_folder(tmp_path / "new" / "deeper") == tmp_path / "new" / "deeper"
+    assert not (tmp_path / "new").exists()  # checked, not made
+    assert check_output_folder(tmp_path) == tmp_path
+
+
+def test_check_output_folder_refuses_a_file(tmp_path):
+    (tmp_path / "results").write_text("keep me")
+    with pytest.raises(UsageError, match="is a file, not a folder"):
+        check_output_folder(tmp_path / "results")
+    with pytest.raises(UsageError, match="is not a writable folder"):
+        check_output_folder(tmp_path / "results" / "inside")
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write into any folder")
+def test_check_output_folder_refuses_a_read_only_parent(tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    try:
+        with pytest.raises(UsageError, match="is not a writable folder"):
+            check_output_folder(locked / "results")
+    finally:
+        locked.chmod(0o700)
