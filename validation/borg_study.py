@@ -11,60 +11,40 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
+import json
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 import threecc
-from arm.mocap import fatigue_from_torque
+from arm import Anthropometry
+from arm.population import JANG_PARTICIPANT
 from rl import Schedule
 from rl.progress import is_terminal, progress_bar
+from threecc import BORG_ANCHORS
+from threecc.command_line import UsageError, check_output_folder
 from validation import borg_scale
+from validation.command_line import add_policy_argument, load_policy_or_fail
 from validation.protocol import (
+    BORG_SLOPE,
     CONDITIONS,
+    SHIPPED_POLICY,
     ZONES,
     Policy,
+    borg_from_torque,
     draw_subjects,
     run_protocol,
 )
+from validation.recorded import compare_with_recording, default_recording, read_recorded_task
+from validation.report import Report, csv_text, png_bytes, write_file_set
 
 #: Jang et al.'s 24 participants: 22 male, 2 female (REFERENCES.md §5).
 N_MALE, N_FEMALE = 22, 2
 STUDY_SEED = 2017
-BORG_SLOPE = 0.3
-
-
-def borg_from_torque(t, torque, t_max: float, params: threecc.Params, slope: float = BORG_SLOPE):
-    """Borg CR10 over time from a shoulder torque series: the pipeline of the study.
-
-    :func:`arm.mocap.fatigue_from_torque`, the same pipeline as for recorded motion.
-
-    Parameters
-    ----------
-    t : array_like, shape (n,)
-        Sample times, s (the torque is held from each sample to the next).
-    torque : array_like, shape (n, 3) or (n,)
-        Shoulder torque vectors (N·m) or their norms.
-    t_max : float
-        Shoulder maximum voluntary torque, N·m.
-    params : threecc.Params
-    slope : float
-        Borg units per %MVC of M_F.
-
-    Returns
-    -------
-    trajectory : threecc.Trajectory
-        The 3CC-r on the load ``min(||T|| / t_max, 1) · 100`` %MVC.
-    rating : ndarray, shape (n,)
-        ``slope · M_F``.
-    """
-    _, _, trajectory, rating = fatigue_from_torque(
-        t, torque, t_max, params=params, borg_slope=slope
-    )
-    return trajectory, rating
 
 
 def pointing_period_ends(schedule: Schedule) -> np.ndarray:
@@ -134,26 +114,30 @@ def spread(values) -> dict[str, float]:
     dict
         ``borg_mean, borg_sd, borg_ci_low, borg_ci_high, borg_min, borg_max``.
     """
-    from scipy import stats
-
     values = np.asarray(values, float)
-    n = values.size
-    if n == 0:
+    if values.size == 0:
         raise ValueError("no values")
-    mean = float(values.mean())
-    if n > 1:
-        sd = float(values.std(ddof=1))
-        half = float(stats.t.ppf(0.975, n - 1)) * sd / np.sqrt(n)
-    else:
-        sd = half = float("nan")
+    low, high = t_interval(values)
     return {
-        "borg_mean": mean,
-        "borg_sd": sd,
-        "borg_ci_low": mean - half,
-        "borg_ci_high": mean + half,
+        "borg_mean": float(values.mean()),
+        "borg_sd": float(values.std(ddof=1)) if values.size > 1 else math.nan,
+        "borg_ci_low": low,
+        "borg_ci_high": high,
         "borg_min": float(values.min()),
         "borg_max": float(values.max()),
     }
+
+
+def t_interval(values, level: float = 0.95) -> tuple[float, float]:
+    """Student-t interval of the mean of `values`: ``mean ± t((1 + level) / 2, n - 1) · SD /
+    sqrt(n)`` with the sample SD (``ddof=1``); NaN for fewer than two values."""
+    values = np.asarray(values, dtype=float)
+    if values.size < 2:
+        return (math.nan, math.nan)
+    half = stats.t.ppf(0.5 + 0.5 * level, values.size - 1) * values.std(ddof=1)
+    half /= math.sqrt(values.size)
+    mean = float(values.mean())
+    return float(mean - half), float(mean + half)
 
 
 #: The columns of :meth:`BorgStudy.table` that hold Borg CR10 values.
@@ -384,8 +368,6 @@ def add_parser(commands) -> None:
         "report.md (and borg_rmse.csv with --ground-truth) into --out, all or none; inputs are "
         "checked before the work.",
     )
-    from validation.cli import add_policy_argument
-
     add_policy_argument(parser)
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     parser.add_argument(
@@ -414,8 +396,6 @@ def add_parser(commands) -> None:
 
 
 def _command(args: argparse.Namespace) -> int:
-    from validation.cli import UsageError, load_policy_or_fail
-
     # Every input is checked before the minutes of simulation, and nothing is written until
     # everything is computed: a bad input or a failure leaves --out as it was.
     conditions = [c.strip() for c in args.conditions.split(",") if c.strip()]
@@ -432,7 +412,7 @@ def _command(args: argparse.Namespace) -> int:
         raise UsageError(
             f"--subjects must be 'male,female' counts, got {args.subjects!r}"
         ) from None
-    _check_output_folder(args.out, UsageError)
+    check_output_folder(args.out)
     try:
         truth = read_ground_truth(args.ground_truth) if args.ground_truth else None
     except ValueError as error:
@@ -440,8 +420,6 @@ def _command(args: argparse.Namespace) -> int:
     recording = args.recording or default_recording()
     task = None
     if recording is not None:
-        from validation.recorded import read_recorded_task
-
         try:
             task = read_recorded_task(recording)
         except (ValueError, OSError) as error:
@@ -474,13 +452,9 @@ def _command(args: argparse.Namespace) -> int:
             "skipping the recorded-vs-simulated comparison"
         )
     else:
-        from validation.recorded import compare_with_recording
-
         comparison = compare_with_recording(
             policy, task, env_kwargs=env_kwargs, progress=not args.quiet and is_terminal()
         )
-
-    from validation.report import csv_text, png_bytes, write_file_set
 
     files = {"borg_study.csv": csv_text(rows)}
     if errors is not None:
@@ -523,17 +497,6 @@ def _command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_output_folder(folder: Path, error: type[Exception]) -> None:
-    """Raise `error` unless `folder` is, or can be made, a writable folder."""
-    if folder.exists() and not folder.is_dir():
-        raise error(f"--out {folder} exists and is not a folder")
-    existing = folder
-    while not existing.exists():
-        existing = existing.parent
-    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
-        raise error(f"--out {folder}: {existing} is not a writable folder")
-
-
 def _height(height: float) -> str:
     """A height relative to the shoulder joint, in words."""
     if abs(height) < 0.005:
@@ -552,11 +515,6 @@ def policy_provenance(path: str | Path) -> dict[str, str]:
     dict
         ``{what: text}`` in reading order, e.g. ``"trained at revision"``.
     """
-    import hashlib
-    import json
-
-    from validation.protocol import SHIPPED_POLICY
-
     path = Path(path)
     folder = path if path.is_dir() else path.parent
     weights = next(
@@ -636,12 +594,6 @@ def study_report(
     outputs : list of str
         The files written beside the report.
     """
-    from arm import Anthropometry
-    from threecc import BORG_ANCHORS
-    from validation.protocol import ZONES
-    from validation.recorded import PARTICIPANT
-    from validation.report import Report
-
     n_male, n_female, seed = subjects
     describe = borg_scale.describe
     report = Report("In-silico Borg CR10 study")
@@ -772,8 +724,9 @@ def study_report(
         )
         average = Anthropometry.thesis("male")
         report.paragraph(
-            f"The participant ({PARTICIPANT['body_mass']} kg, upper arm "
-            f"{PARTICIPANT['upper_arm']} m, lower arm {PARTICIPANT['lower_arm']} m) is outside "
+            f"The participant ({JANG_PARTICIPANT['body_mass']} kg, upper arm "
+            f"{JANG_PARTICIPANT['upper_arm']} m, lower arm {JANG_PARTICIPANT['lower_arm']} m) is "
+            "outside "
             f"the population the agent was trained on (body mass N({average.body_mass:g} kg, "
             f"1 kg), upper arm {average.upper_arm.length:g} m, lower arm "
             f"{average.lower_arm.length:g} m); the thesis's average man is inside it."
@@ -788,17 +741,6 @@ def study_report(
     report.heading("Files")
     report.items(outputs)
     return report
-
-
-def default_recording() -> Path | None:
-    """Jang et al.'s Kinect recording: the copy shipped as package data
-    (:func:`arm.data.jang2017_path`), or None where an installation lacks it."""
-    from arm.data import jang2017_path
-
-    try:
-        return jang2017_path("KinectSkeletonData.dat")
-    except FileNotFoundError:
-        return None
 
 
 def format_table(rows: list[dict]) -> str:
@@ -840,4 +782,5 @@ __all__ = [
     "run_study",
     "spread",
     "study_report",
+    "t_interval",
 ]

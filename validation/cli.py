@@ -8,22 +8,21 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from threecc.command_line import ArgumentParser
+from threecc.command_line import (
+    ArgumentParser,
+    UsageError,
+    check_output_folder,
+    json_object,
+    run_command,
+)
 from threecc.files import atomic_path
-from validation.protocol import SHIPPED_POLICY
-
-
-class UsageError(Exception):
-    """Bad input: reported as one line on stderr with exit status 2."""
-
-
-class _Parser(ArgumentParser):
-    """threecc's: one-line errors, ``--version``, descriptions and defaults in ``--help``."""
+from validation import borg_study, humanlike, layout_study, sweep
+from validation.command_line import add_policy_argument, load_policy_or_fail
+from validation.evaluate import evaluate, format_evaluation
+from validation.video import check_video_path, record_agent
 
 
 def write_csv(path: Path, rows: Sequence[dict]) -> Path:
@@ -32,36 +31,6 @@ def write_csv(path: Path, rows: Sequence[dict]) -> Path:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    return path
-
-
-def load_policy_or_fail(path: str):
-    """``(policy, env_kwargs)`` from a run folder or policy file, or UsageError."""
-    from rl import load_policy
-    from validation.evaluate import policy_env_kwargs
-
-    if not Path(path).exists():
-        raise UsageError(f"policy file not found: {path}")
-    try:
-        return load_policy(path), policy_env_kwargs(path)
-    except (OSError, ValueError, RuntimeError, KeyError) as error:
-        raise UsageError(f"cannot load policy {path}: {error}") from None
-
-
-def env_kwargs_argument(text: str) -> dict:
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise argparse.ArgumentTypeError(f"not JSON: {error}") from None
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError("must be a JSON object")
-    return value
-
-
-def check_out_folder(path: Path) -> Path:
-    """`path` if it can be an output folder (absent, or a folder), else UsageError."""
-    if path.exists() and not path.is_dir():
-        raise UsageError(f"--out {path} is a file, not a folder; name a folder for the results")
     return path
 
 
@@ -76,12 +45,8 @@ def _positive_seconds(text: str) -> float:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from validation.evaluate import evaluate, format_evaluation
-
-    check_out_folder(args.out)
+    check_output_folder(args.out)
     if args.video is not None:
-        from validation.video import check_video_path
-
         try:
             check_video_path(args.video)
         except ValueError as error:
@@ -102,8 +67,6 @@ def _evaluate(args: argparse.Namespace) -> int:
         raise UsageError(str(error)) from None
     print(format_evaluation(evaluation))
     if args.video is not None:
-        from validation.video import record_agent
-
         try:
             video = record_agent(
                 policy,
@@ -121,19 +84,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_policy_argument(parser: argparse.ArgumentParser) -> None:
-    """``--policy``, defaulting to the shipped policy (evaluate and borg-study)."""
-    parser.add_argument(
-        "--policy",
-        default=str(SHIPPED_POLICY),
-        help="run folder or policy file of rl.train (default: the shipped policy); read as "
-        "data (weights only, never pickled code: a file from elsewhere cannot run code)",
-    )
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m validation", description=__doc__.split("\n")[0])
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = ArgumentParser(prog="python -m validation", description=__doc__.split("\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
 
     ev = commands.add_parser("evaluate", help="the thesis's measures of a policy in four zones")
     add_policy_argument(ev)
@@ -141,7 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--per-zone", type=int, default=5, help="subjects per zone (default 5)")
     ev.add_argument("--seed", type=int, default=2020, help="seed of the subjects")
     ev.add_argument("--group", choices=("G1", "G2"), default="G1", help="rest group")
-    ev.add_argument("--env-kwargs", type=env_kwargs_argument, help="JSON environment options")
+    ev.add_argument("--env-kwargs", type=json_object, help="JSON environment options")
     ev.add_argument(
         "--v-max",
         type=float,
@@ -165,8 +118,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.set_defaults(run=_evaluate)
 
-    from validation import borg_study, humanlike, layout_study, sweep
-
     borg_study.add_parser(commands)
     sweep.add_parser(commands)
     layout_study.add_parser(commands)
@@ -176,11 +127,4 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        return args.run(args)
-    except UsageError as error:
-        print(f"python -m validation {args.command}: error: {error}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    return run_command(f"python -m validation {args.command}", args.run, args)

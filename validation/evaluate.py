@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rl import PointingVectorEnv
 from validation.metrics import Summary, rest_speeds, summarize
 from validation.protocol import ZONES, Policy, draw_subjects, run_protocol
 
@@ -115,8 +116,6 @@ def check_env_kwargs(env_kwargs: dict | None) -> None:
 
     Builds one environment (no episode is run), so a misspelt option fails before any work.
     """
-    from rl import PointingVectorEnv
-
     if env_kwargs is None:
         return
     if not (isinstance(env_kwargs, dict) and all(isinstance(k, str) for k in env_kwargs)):

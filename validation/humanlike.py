@@ -33,9 +33,21 @@ import numpy as np
 
 from arm import Anthropometry, mocap
 from rl import Schedule
+from rl.progress import progress_bar
+from threecc.command_line import UsageError, check_output_folder, json_object
 from validation import kinematics as K
-from validation.metrics import Summary, naturalness_terms, presentations, summarize, time_to_reach
+from validation.command_line import add_policy_argument, load_policy_or_fail
+from validation.metrics import (
+    Record,
+    Summary,
+    naturalness_terms,
+    presentations,
+    summarize,
+    time_to_reach,
+)
 from validation.protocol import ZONES, Policy, run_protocol
+from validation.recorded import default_recording, matching_task, participant
+from validation.report import csv_text, png_bytes, write_file_set
 
 #: ``(amplitude, target width)`` in m of the Fitts study: IDs log2(A/W + 1) of 1, 2, 3 and 4
 #: bits, amplitudes within the training task's 0.30 m give or take 0.15 m.
@@ -732,9 +744,6 @@ def run_humanlike(
     ValueError
         For bad arguments or a recording that cannot be read.
     """
-    from rl.progress import progress_bar
-    from validation.recorded import matching_task, participant
-
     if isinstance(agents, bool) or not isinstance(agents, int) or agents < 1:
         raise ValueError(f"agents must be a positive integer, got {agents!r}")
     unknown = [z for z in zones if z not in ZONES]
@@ -814,8 +823,6 @@ def run_humanlike(
 def _person_record(motion: K.Motion):
     """A :class:`validation.metrics.Record` view of a recorded motion, for the naturalness
     terms (which read only positions, velocities and the rest flag)."""
-    from validation.metrics import Record
-
     n = len(motion.t)
     return Record(
         dt=float(np.median(np.diff(motion.t))),
@@ -847,8 +854,6 @@ def write_humanlike(result: HumanLike, out: str | Path) -> list[Path]:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from validation.report import csv_text, png_bytes, write_file_set
-
     files = {
         "humanlike.csv": csv_text(result.table()),
         "humanlike.md": result.markdown(),
@@ -873,8 +878,6 @@ def write_humanlike(result: HumanLike, out: str | Path) -> list[Path]:
 
 
 def add_parser(commands) -> None:
-    from validation.cli import add_policy_argument, env_kwargs_argument
-
     parser = commands.add_parser(
         "humanlike", help="does the agent move like a person? kinematics beside Jang's recording"
     )
@@ -898,15 +901,12 @@ def add_parser(commands) -> None:
         default=None,
         help="normaliser of v_A in m/s (default: the largest among the agents measured)",
     )
-    parser.add_argument("--env-kwargs", type=env_kwargs_argument, help="JSON environment options")
+    parser.add_argument("--env-kwargs", type=json_object, help="JSON environment options")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=_command)
 
 
 def _command(args: argparse.Namespace) -> int:
-    from validation.borg_study import _check_output_folder, default_recording
-    from validation.cli import UsageError, load_policy_or_fail
-
     zones = [z.strip() for z in args.zones.split(",") if z.strip()]
     recording = args.recording if args.recording is not None else default_recording()
     if recording is None:
@@ -922,7 +922,7 @@ def _command(args: argparse.Namespace) -> int:
         raise UsageError(f"--agents must be at least 1, got {args.agents}")
     if args.v_max is not None and not (np.isfinite(args.v_max) and args.v_max > 0):
         raise UsageError(f"--v-max must be a positive speed in m/s, got {args.v_max}")
-    _check_output_folder(args.out, UsageError)
+    check_output_folder(args.out)
     policy, env_kwargs = load_policy_or_fail(args.policy)
     env_kwargs.update(args.env_kwargs or {})
     try:

@@ -62,6 +62,8 @@ SUBMOVEMENT_PROMINENCE = 0.2
 SMOOTHING_WINDOW = mocap.DEFAULT_WINDOW
 #: Minimum jerk's peak-to-mean speed ratio, 30/16 (Flash & Hogan 1985).
 MINIMUM_JERK_PEAK_TO_MEAN = 1.875
+#: A recorded hand this far below the shoulder (m) means the arm hangs: a rest.
+REST_DEPTH = 0.35
 
 
 # ------------------------------------------------------------------------------ the arm
@@ -274,7 +276,7 @@ def motion_from_recording(
     as in :func:`arm.mocap.shoulder_torque`); velocities are cubic Savitzky-Golay derivatives
     over `window` seconds; the shoulder torque is :func:`arm.mocap.shoulder_torque` with the
     person's `anthropometry` and the same window. Rests are where the hand hangs more than
-    :data:`validation.recorded.REST_DEPTH` below the shoulder (the rule of
+    :data:`REST_DEPTH` below the shoulder (the rule of
     :func:`validation.recorded.matching_task`). The hand joint serves as both `wrist` (the
     forearm's direction) and `tip`.
 
@@ -287,8 +289,6 @@ def motion_from_recording(
         Savitzky-Golay window, s.
     label : str
     """
-    from validation.recorded import REST_DEPTH  # recorded imports the protocol, which imports us
-
     t = np.asarray(recording.t, dtype=float) - float(recording.t[0])
     shoulder = np.asarray(recording.shoulder, dtype=float)
     elbow = np.asarray(recording.elbow, dtype=float) - shoulder

@@ -8,7 +8,7 @@ and the agent's training region (:func:`rl.layout.check_layout`: an error, or a 
 :class:`rl.PointingVectorEnv` with the policy, and turns each person's shoulder torque into:
 
 - Borg CR10 over time: one 3CC-r (thesis parameters) on ``||T|| / T_max``, Borg = 0.3 M_F,
-  exactly the Borg study's pipeline (:func:`validation.borg_study.borg_from_torque`);
+  exactly the Borg study's pipeline (:func:`validation.protocol.borg_from_torque`);
 - the time until Borg 5 ("heavy");
 - the mean shoulder load while pointing, and the endurance time of that load held
   (3CC-r closed form, :func:`threecc.endurance_time`);
@@ -32,24 +32,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 import threecc
 from arm.population import Person, parse_population
-from rl import PointingVectorEnv, evaluation_kwargs
 from rl.layout import REACH_MARGIN, Layout, Problem, TrainingRegion, check_layout, read_layout
-from rl.ppo import _torch_threads
 from rl.progress import is_terminal, progress_bar
+from threecc.command_line import UsageError, check_output_folder
 from validation.borg_scale import BEYOND, SCALE_MAX, flag, is_beyond, shade_beyond
-from validation.borg_study import (
-    BORG_SLOPE,
-    STUDY_SEED,
-    _check_output_folder,
-    borg_from_torque,
-    pointing_period_ends,
-    policy_provenance,
-)
-from validation.protocol import Policy, _rollout
+from validation.borg_study import STUDY_SEED, pointing_period_ends, policy_provenance, t_interval
+from validation.command_line import add_policy_argument, load_policy_or_fail
+from validation.protocol import BORG_SLOPE, Policy, borg_from_torque, run_episodes
 from validation.report import Report, csv_text, png_bytes, write_file_set
 
 #: "heavy" on the Borg CR10 scale.
@@ -232,16 +224,9 @@ def run_layout(
     LayoutResult
     """
     params = threecc.Params.preset("cheema2020") if params is None else params
-    env_kwargs = evaluation_kwargs(env_kwargs)
     people = tuple(people)
     if not people:
         raise ValueError("people: the population is empty")
-    n = len(people)
-    dt = PointingVectorEnv(1, random_initial_fatigue=False, **env_kwargs).dt
-    n_steps = round(layout.schedule.duration / dt)
-    envs = PointingVectorEnv(
-        n, max_episode_steps=n_steps + 1, random_initial_fatigue=False, **env_kwargs
-    )
     options = [
         {
             "anthropometry": p.anthropometry,
@@ -251,18 +236,20 @@ def run_layout(
         }
         for p in people
     ]
-    try:
-        obs, _ = envs.reset(seed=seed, options=options)
-        # One thread: a small MLP on a few dozen rows is slower on a busy machine's two.
-        with _torch_threads(1):
-            # Off a terminal the command prints a line per layout instead of the bar.
-            columns, _ = _rollout(
-                policy, envs, obs, n_steps, layout.name, progress, keys=_KEYS, arm=False
-            )
-    finally:
-        envs.close()
-    stacked = {k: np.stack(v, axis=1) for k, v in columns.items()}
-    time = np.arange(n_steps + 1) * dt
+    # Off a terminal the command prints a line per layout instead of the (nested) bar.
+    episodes = run_episodes(
+        policy,
+        options,
+        layout.schedule,
+        env_kwargs=env_kwargs,
+        seed=seed,
+        label=layout.name,
+        progress=progress,
+        keys=_KEYS,
+        arm=False,
+    )
+    stacked = episodes.columns
+    time = np.arange(episodes.n_steps + 1) * episodes.dt
     torques, ratings = [], []
     for i, person in enumerate(people):
         # Torque acts from each step's start to its end; the last sample has no interval.
@@ -297,17 +284,6 @@ def bootstrap_mean_interval(
     means = values[rng.integers(0, values.size, (resamples, values.size))].mean(axis=1)
     alpha = 0.5 * (1.0 - level)
     return float(np.quantile(means, alpha)), float(np.quantile(means, 1.0 - alpha))
-
-
-def t_interval(values, level: float = 0.95) -> tuple[float, float]:
-    """Student-t interval of the mean of `values`."""
-    values = np.asarray(values, dtype=float)
-    if values.size < 2:
-        return (math.nan, math.nan)
-    half = stats.t.ppf(0.5 + 0.5 * level, values.size - 1) * values.std(ddof=1)
-    half /= math.sqrt(values.size)
-    mean = float(values.mean())
-    return mean - half, mean + half
 
 
 def ranking(results: Sequence[LayoutResult]) -> list[dict]:
@@ -668,8 +644,6 @@ def add_parser(commands) -> None:
         description="Run a population through layout files with the trained policy and write "
         "the predicted fatigue (CSV), figures and a self-contained HTML report into --out.",
     )
-    from validation.cli import add_policy_argument
-
     parser.add_argument("layouts", nargs="+", type=Path, help="layout files (.json or .toml)")
     parser.add_argument(
         "--population",
@@ -691,12 +665,10 @@ def add_parser(commands) -> None:
 
 
 def _command(args: argparse.Namespace) -> int:
-    from validation.cli import UsageError, load_policy_or_fail
-
     if args.seed < 0:
         raise UsageError(f"--seed must be >= 0, got {args.seed}")
     # Before the minutes of simulation, not when the results are written.
-    _check_output_folder(args.out, UsageError)
+    check_output_folder(args.out)
     try:
         layouts = [read_layout(path) for path in args.layouts]
         people = parse_population(args.population)
@@ -834,5 +806,4 @@ __all__ = [
     "plot_ranking",
     "ranking",
     "run_layout",
-    "t_interval",
 ]

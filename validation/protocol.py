@@ -1,4 +1,4 @@
-"""The evaluation protocol: zones, Borg-study conditions, virtual subjects, and running a policy.
+"""The evaluation protocol: zones, Borg-study conditions, subjects, running a policy, rating it.
 
 Numbers from ../shared/REFERENCES.md §5 (thesis ch. 5): switch time 1.3 s, four 60 s pointing
 periods separated by rests of [20, 5, 15, 10] s (group G1) or [5, 10, 20, 15] s (G2).
@@ -13,10 +13,12 @@ from pathlib import Path
 import numpy as np
 
 import rl
+import threecc
 from arm import Anthropometry
+from arm.mocap import fatigue_from_torque
 from rl import PointingVectorEnv, Schedule, Zone, evaluation_kwargs
-from rl.ppo import _torch_threads
 from rl.progress import progress_bar
+from rl.threads import torch_threads
 from validation.kinematics import arm_centre_of_mass, fingertip_velocity
 from validation.metrics import Record
 
@@ -47,6 +49,41 @@ Policy = Callable[[np.ndarray], np.ndarray]
 SHIPPED_POLICY = Path(rl.__file__).resolve().parent / "policies" / "pointing-3cc-r"
 #: The thesis's agent: trained on the thesis's task (``model="thesis"``), shipped for comparison.
 THESIS_POLICY = SHIPPED_POLICY.with_name("pointing-3cc-r-thesis")
+
+
+#: Borg CR10 units per %MVC of M_F (Jang et al. 2017; thesis §5.3).
+BORG_SLOPE = 0.3
+
+
+def borg_from_torque(t, torque, t_max: float, params: threecc.Params, slope: float = BORG_SLOPE):
+    """Borg CR10 over time from a shoulder torque series: the pipeline of the study.
+
+    :func:`arm.mocap.fatigue_from_torque`, the same pipeline for simulated and recorded motion
+    (the Borg study, the layout study, :mod:`validation.recorded`).
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times, s (the torque is held from each sample to the next).
+    torque : array_like, shape (n, 3) or (n,)
+        Shoulder torque vectors (N·m) or their norms.
+    t_max : float
+        Shoulder maximum voluntary torque, N·m.
+    params : threecc.Params
+    slope : float
+        Borg units per %MVC of M_F.
+
+    Returns
+    -------
+    trajectory : threecc.Trajectory
+        The 3CC-r on the load ``min(||T|| / t_max, 1) · 100`` %MVC.
+    rating : ndarray, shape (n,)
+        ``slope · M_F``.
+    """
+    _, _, trajectory, rating = fatigue_from_torque(
+        t, torque, t_max, params=params, borg_slope=slope
+    )
+    return trajectory, rating
 
 
 def draw_subjects(n_male: int, n_female: int, seed: int) -> list[Anthropometry]:
@@ -114,33 +151,21 @@ def run_protocol(
     zone = ZONES[zone] if isinstance(zone, str) else zone
     schedule = group if isinstance(group, Schedule) else Schedule.protocol(group)
     group_name = group if isinstance(group, str) else "schedule"
-    # Training-episode options: the protocol sets its own episode (rested, one schedule).
-    env_kwargs = evaluation_kwargs(env_kwargs)
-    n = len(subjects)
-    probe = PointingVectorEnv(1, random_initial_fatigue=False, **env_kwargs)
-    dt = probe.dt
-    n_steps = round(schedule.duration / dt)
-    envs = PointingVectorEnv(
-        n, max_episode_steps=n_steps + 1, random_initial_fatigue=False, **env_kwargs
-    )
     options = [
         {"anthropometry": a, "zone": zone, "schedule": schedule, "initial_fatigue": "rest"}
         for a in subjects
     ]
-    obs, _ = envs.reset(seed=seed, options=options)
-    # A forward pass of a small MLP on a few dozen observations takes microseconds on one
-    # thread; torch's intra-op threads on a busy 2-core machine make it milliseconds.
-    try:
-        with _torch_threads(1):
-            columns, arm_states = _rollout(
-                policy, envs, obs, n_steps, f"{zone_name} {group_name}", progress
-            )
-    finally:
-        envs.close()
-
-    stacked = {k: np.stack(v, axis=1) for k, v in columns.items()}
-    arm_state = np.stack(arm_states, axis=1).astype(float)  # (n, steps, 21)
-    time = (np.arange(n_steps) + 1) * dt
+    episodes = run_episodes(
+        policy,
+        options,
+        schedule,
+        env_kwargs=env_kwargs,
+        seed=seed,
+        label=f"{zone_name} {group_name}",
+        progress=progress,
+    )
+    dt, stacked, arm_state = episodes.dt, episodes.columns, episodes.arm_state
+    time = (np.arange(episodes.n_steps) + 1) * dt
     runs = []
     for i, subject in enumerate(subjects):
         elbow, wrist, tip = (arm_state[i, :, k : k + 3] for k in (0, 3, 6))
@@ -168,22 +193,89 @@ def run_protocol(
 
 
 #: The per-step info columns a protocol run keeps.
-_COLUMNS = ("resting", "hit", "distance", "target_index", "shoulder_torque")
+INFO_COLUMNS = ("resting", "hit", "distance", "target_index", "shoulder_torque")
 
 
-def _rollout(policy, envs, obs, n_steps, label, progress, keys=_COLUMNS, arm=True):
-    """Step `envs` with `policy` for `n_steps`; the per-step info columns `keys` and, with
-    `arm`, the arm part of the observation after each step (positions, segment linear and
-    angular velocities, (n, 21)); else an empty list. Its bar is nested: terminal only."""
+@dataclass(frozen=True)
+class Episodes:
+    """What :func:`run_episodes` kept of a batch of episodes."""
+
+    dt: float  # s, the control period
+    n_steps: int
+    #: Per-step info columns, each shaped (episodes, n_steps, ...).
+    columns: dict[str, np.ndarray]
+    #: The arm part of the observation after each step (positions, segment linear and angular
+    #: velocities), shape (episodes, n_steps, 21); None unless asked for.
+    arm_state: np.ndarray | None
+
+
+def run_episodes(
+    policy: Policy,
+    options: Sequence[dict],
+    schedule: Schedule,
+    *,
+    env_kwargs: dict | None = None,
+    seed: int = 0,
+    label: str = "",
+    progress: bool = True,
+    keys: Sequence[str] = INFO_COLUMNS,
+    arm: bool = True,
+) -> Episodes:
+    """One deterministic episode of `schedule` per entry of `options`, all in one batch.
+
+    The set-up every study shares: the environment of `env_kwargs` without the options of
+    training episodes (:func:`rl.evaluation_kwargs`), episodes exactly as long as `schedule`,
+    reset with `options` (one dict of :meth:`rl.PointingEnv.reset` options per episode, its
+    ``"schedule"`` among them) and `seed`, then `policy` stepped on one PyTorch thread.
+
+    Parameters
+    ----------
+    policy : callable
+        ``policy(observations) -> actions`` (deterministic).
+    options : sequence of dict
+    schedule : rl.Schedule
+        Sets the episodes' length.
+    env_kwargs : dict, optional
+    seed : int
+    label : str
+        Of the progress bar (nested: shown on a terminal only).
+    progress : bool
+    keys : sequence of str
+        The per-step ``info`` entries kept.
+    arm : bool
+        Keep the arm part of the observations (:attr:`Episodes.arm_state`).
+    """
+    env_kwargs = evaluation_kwargs(env_kwargs)
+    dt = PointingVectorEnv(1, random_initial_fatigue=False, **env_kwargs).dt
+    n_steps = round(schedule.duration / dt)
+    envs = PointingVectorEnv(
+        len(options), max_episode_steps=n_steps + 1, random_initial_fatigue=False, **env_kwargs
+    )
     columns = {k: [] for k in keys}
     arm_states = []
-    steps = progress_bar(range(n_steps), desc=label, disable=not progress, nested=True)
-    for _ in steps:
-        obs, _, _, _, info = envs.step(policy(obs.astype(np.float32)))
-        if arm:
-            final = info.get("_final_obs")
-            after = np.where(final[:, None], info["final_obs"], obs) if final is not None else obs
-            arm_states.append(after[:, :21].copy())
-        for key in columns:
-            columns[key].append(np.asarray(info[key]).copy())
-    return columns, arm_states
+    try:
+        obs, _ = envs.reset(seed=seed, options=list(options))
+        # A forward pass of a small MLP on a few dozen observations takes microseconds on one
+        # thread; torch's intra-op threads on a busy 2-core machine make it milliseconds.
+        with torch_threads(1):
+            steps = progress_bar(range(n_steps), desc=label, disable=not progress, nested=True)
+            for _ in steps:
+                obs, _, _, _, info = envs.step(policy(obs.astype(np.float32)))
+                if arm:
+                    final = info.get("_final_obs")
+                    after = (
+                        np.where(final[:, None], info["final_obs"], obs)
+                        if final is not None
+                        else obs
+                    )
+                    arm_states.append(after[:, :21].copy())
+                for key in columns:
+                    columns[key].append(np.asarray(info[key]).copy())
+    finally:
+        envs.close()
+    return Episodes(
+        dt=dt,
+        n_steps=n_steps,
+        columns={k: np.stack(v, axis=1) for k, v in columns.items()},
+        arm_state=np.stack(arm_states, axis=1).astype(float) if arm else None,
+    )

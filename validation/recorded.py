@@ -24,11 +24,12 @@ import numpy as np
 
 import threecc
 from arm import DE_LEVA, Anthropometry, Arm, mocap
+from arm.data import jang2017_path
 from arm.population import JANG_PARTICIPANT
 from rl import Schedule, Zone
-from validation.borg_study import BORG_SLOPE, borg_from_torque
+from validation.kinematics import REST_DEPTH
 from validation.metrics import segments
-from validation.protocol import Policy, run_protocol
+from validation.protocol import BORG_SLOPE, Policy, borg_from_torque, run_protocol
 
 #: The recorded participant (the data's README): male, 71.1 kg, segment lengths in m, T_max;
 #: one home, :data:`arm.population.JANG_PARTICIPANT`.
@@ -37,10 +38,17 @@ PARTICIPANT = JANG_PARTICIPANT
 #: length from the wrist to the fingertip (0.21 m) less de Leva's centre of the hand at 0.3624
 #: of it (REFERENCES.md §3), 0.134 m.
 FINGERTIP_BEYOND_HAND = round((1.0 - DE_LEVA["male"]["hand"]["com"]) * PARTICIPANT["hand"], 3)
-#: A hand this far below the shoulder (m) means the arm hangs: a rest.
-REST_DEPTH = 0.35
 #: Shorter runs of rest or pointing are movement in and out of a rest, not periods.
 MIN_PERIOD = 3.0
+
+
+def default_recording() -> Path | None:
+    """Jang et al.'s Kinect recording: the copy shipped as package data
+    (:func:`arm.data.jang2017_path`), or None where an installation lacks it."""
+    try:
+        return jang2017_path("KinectSkeletonData.dat")
+    except FileNotFoundError:
+        return None
 
 
 def participant() -> Anthropometry:

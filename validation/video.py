@@ -10,6 +10,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import rl
 from validation.evaluate import EVALUATION_SEED, SUBJECTS_PER_ZONE, evaluation_subjects
 from validation.protocol import ZONES, Policy
 
@@ -85,8 +86,6 @@ def record_agent(
     ValueError
         For a bad path (:func:`check_video_path`), zone, group or `seconds`.
     """
-    import rl
-
     path = check_video_path(path)
     if zone not in ZONES:
         raise ValueError(f"unknown zone {zone!r}; known zones: {', '.join(ZONES)}")

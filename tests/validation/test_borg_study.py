@@ -22,8 +22,6 @@ from threecc.files import current_umask
 from validation.borg_study import (
     BorgStudy,
     ConditionResult,
-    borg_from_torque,
-    default_recording,
     pointing_period_ends,
     policy_provenance,
     read_ground_truth,
@@ -32,7 +30,14 @@ from validation.borg_study import (
     study_report,
 )
 from validation.metrics import presentations
-from validation.protocol import CONDITIONS, SHIPPED_POLICY, draw_subjects, run_protocol
+from validation.protocol import (
+    CONDITIONS,
+    SHIPPED_POLICY,
+    borg_from_torque,
+    draw_subjects,
+    run_protocol,
+)
+from validation.recorded import default_recording
 from validation.report import PNG_SIGNATURE, png_bytes
 
 PARAMS = threecc.Params.preset("cheema2020")

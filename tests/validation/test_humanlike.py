@@ -6,9 +6,9 @@ import stat
 import numpy as np
 import pytest
 
-from validation.borg_study import default_recording
 from validation.cli import main
 from validation.humanlike import fitts_study
+from validation.recorded import default_recording
 
 RECORDING = default_recording()
 FILES = (

@@ -8,9 +8,8 @@ from hypothesis import strategies as st
 
 from arm import Anthropometry, Arm, mocap
 from validation import kinematics as K
-from validation.borg_study import default_recording
 from validation.metrics import Record
-from validation.recorded import participant
+from validation.recorded import default_recording, participant
 
 RECORDING = default_recording()
 

@@ -17,6 +17,7 @@ import validation
 from arm.population import from_stature, parse_population
 from rl import Schedule
 from rl.layout import layout_from_dict, read_layout
+from validation.borg_study import t_interval
 from validation.cli import main
 from validation.layout_study import (
     LayoutResult,
@@ -25,7 +26,6 @@ from validation.layout_study import (
     paired_comparison,
     ranking,
     run_layout,
-    t_interval,
 )
 from validation.protocol import SHIPPED_POLICY
 

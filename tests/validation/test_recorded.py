@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from validation.borg_study import default_recording
-from validation.recorded import compare_with_recording
+from validation.recorded import compare_with_recording, default_recording
 
 RECORDING = default_recording()
 

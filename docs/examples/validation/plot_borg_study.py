@@ -58,8 +58,7 @@ print(borg_scale.describe(6.01), "|", borg_scale.describe(23.7))
 # person did. Neither agent lets its arm hang during the rests (see :doc:`/pointing_agent`), so
 # neither recovers there as the person does.
 
-from validation.borg_study import default_recording
-from validation.recorded import compare_with_recording
+from validation.recorded import compare_with_recording, default_recording
 
 recording = default_recording()
 if recording is not None:

@@ -17,10 +17,10 @@ two zones to build quickly. The :doc:`/humanlike` page defines every measure, an
 """
 
 from rl import load_policy
-from validation.borg_study import default_recording
 from validation.evaluate import policy_env_kwargs
 from validation.humanlike import run_humanlike
 from validation.protocol import SHIPPED_POLICY
+from validation.recorded import default_recording
 
 recording = default_recording()
 if recording is None:
