@@ -29,8 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import arm as arm_pkg
-from arm import population
-from arm._anthropometry import THESIS_BODY_MASS, THESIS_LENGTHS, THESIS_SHOULDER_MVT
+from arm import THESIS_BODY_MASS, THESIS_LENGTHS, THESIS_SHOULDER_MVT, population
 from rl._task import (
     AMPLITUDE,
     REACH_MARGIN,

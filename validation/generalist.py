@@ -32,10 +32,13 @@ import numpy as np
 
 from arm.population import Person, parse_population
 from rl.layout import REACH_MARGIN, Layout, TrainingRegion, check_layout, layout_from_dict
+from threecc.command_line import UsageError, check_output_folder
+from validation.command_line import add_policy_argument, load_policy_or_fail
 from validation.evaluate import evaluate
 from validation.layout_study import run_layout
 from validation.protocol import Policy
-from validation.recorded import RecordedComparison, compare_with_recording
+from validation.recorded import RecordedComparison, compare_with_recording, default_recording
+from validation.report import csv_text, png_bytes, table_markdown, write_file_set
 
 #: The held-out people: a population neither agent was trained on (its own seed).
 HELD_OUT_POPULATION = "male:0.5,stature=p5-p95,mass=p5-p95,n=8,seed=1414"
@@ -218,8 +221,6 @@ class GeneralistResult:
         return rows
 
     def markdown(self) -> str:
-        from validation.report import table_markdown
-
         return (
             "# Does one agent serve every body and layout?\n\n"
             f"Generalist: {self.generalist.label}. Specialist: {self.specialist.label}. "
@@ -349,8 +350,6 @@ def write_generalist(result: GeneralistResult, out: str | Path) -> list[Path]:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from validation.report import csv_text, png_bytes, write_file_set
-
     fig = result.figure()
     try:
         png = png_bytes(fig, dpi=120)
@@ -365,8 +364,6 @@ def write_generalist(result: GeneralistResult, out: str | Path) -> list[Path]:
 
 
 def add_parser(commands) -> None:
-    from validation.cli import add_policy_argument
-
     parser = commands.add_parser(
         "generalist",
         help="does one agent serve every body and layout? the generalist beside a specialist",
@@ -387,15 +384,12 @@ def add_parser(commands) -> None:
 
 
 def _command(args: argparse.Namespace) -> int:
-    from validation.borg_study import _check_output_folder, default_recording
-    from validation.cli import UsageError, load_policy_or_fail
-
     if args.layouts < 1 or args.per_zone < 1:
         raise UsageError("--layouts and --per-zone must be at least 1")
     recording = args.recording if args.recording is not None else default_recording()
     if recording is None or not Path(recording).is_file():
         raise UsageError(f"recording not found: {recording}")
-    _check_output_folder(args.out, UsageError)
+    check_output_folder(args.out)
     agents = []
     for path in (args.policy, args.specialist):
         policy, env_kwargs = load_policy_or_fail(path)

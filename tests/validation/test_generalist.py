@@ -62,10 +62,10 @@ def test_the_command_refuses_bad_input_with_one_line(tmp_path, capsys, argv, mes
 
 def test_an_agent_beside_itself_passes_the_comparisons_and_the_files_are_written(tmp_path):
     from rl import load_policy
-    from validation.borg_study import default_recording
     from validation.evaluate import policy_env_kwargs
     from validation.generalist import run_generalist, write_generalist
     from validation.protocol import SHIPPED_POLICY
+    from validation.recorded import default_recording
 
     policy, kwargs = load_policy(SHIPPED_POLICY), policy_env_kwargs(SHIPPED_POLICY)
     agent = ("shipped", policy, kwargs)
