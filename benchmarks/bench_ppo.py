@@ -27,6 +27,7 @@ import torch
 import rl
 from rl.policy import ActorCritic, save_torch
 from rl.ppo import PPO, PPOSettings, _Carry, collect_rollout, ppo_update
+from rl.train import state_dict
 
 ENV_KWARGS = {"effort": "3cc-r", "tau_f": 0.1}
 
@@ -52,10 +53,10 @@ def bench_collection(n_envs, n_steps=128):
             envs.step(a)
 
     space = envs.single_action_space
-    network = ActorCritic(26, 4, space.low, space.high, init_action_std=0.3)
+    obs_size = envs.single_observation_space.shape[0]  # 30 for the human-like user
+    network = ActorCritic(obs_size, 4, space.low, space.high, init_action_std=0.3)
     carry = _Carry(
         envs.step(actions[0])[0],
-        np.zeros(n_envs, bool),
         np.zeros(n_envs),
         np.zeros(n_envs, np.int64),
         np.zeros(n_envs),
@@ -127,7 +128,7 @@ def bench_checkpoint():
     t_update = best(agent.iterate, repeat=2)
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "checkpoint.pt"
-        t_save = best(lambda: save_torch(agent.state_dict(), path))
+        t_save = best(lambda: save_torch(state_dict(agent), path))
         size = os.path.getsize(path)
     print(
         f"checkpoint: {t_save:.3f} s ({size / 1e6:.1f} MB) against one default update of "

@@ -31,6 +31,7 @@ __all__ = [
     "RunningMeanStd",
     "load_policy",
     "load_torch_data",
+    "load_weights",
     "save_torch",
 ]
 
@@ -415,3 +416,37 @@ def load_policy(path: str | os.PathLike[str]) -> Policy:
     except (RuntimeError, ValueError, TypeError) as error:  # sizes that disagree with tensors
         raise ValueError(f"{path}: the weights do not fit its config: {_one_line(error)}") from None
     return Policy(network)
+
+
+def load_weights(network: ActorCritic, path: str | os.PathLike[str]) -> None:
+    """Copy a policy file's weights and normalisation statistics into `network` (a warm start).
+
+    The file is read like :func:`load_policy` reads it (as data, every entry checked); its
+    action standard deviation replaces the network's too.
+
+    Raises
+    ------
+    ValueError
+        If `path` is not a policy file, or its network differs from `network` in shape
+        (observation, hidden and action sizes), normalisation or action bounds: the message
+        gives both.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path} is not a policy file (a policy.pt of rl.train or Policy.save)")
+    source = load_policy(path).network
+    theirs, ours = _describe(source), _describe(network)
+    if theirs != ours:
+        raise ValueError(
+            f"the policy file {path} does not fit: its network is {theirs}; this one is {ours}"
+        )
+    network.load_state_dict(source.state_dict())
+
+
+def _describe(network: ActorCritic) -> str:
+    c = network.config
+    low, high = network.action_low.tolist(), network.action_high.tolist()
+    return (
+        f"{c['obs_size']} observations -> 2 x {c['hidden_units']} units -> {c['action_size']} "
+        f"actions in {low}..{high}, normalize_obs={c['normalize_obs']}, obs_clip={c['obs_clip']}"
+    )

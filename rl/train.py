@@ -10,12 +10,12 @@ A run writes into its folder (``--run-dir``, by default ``runs/<env>-seed<seed>-
     The full settings.
 ``run.json``
     Git revision (and whether the tree had uncommitted changes), seed, command line, library
-    versions, start time and the times of any resumes.
+    versions, start time, the times of any resumes and, for a warm start (``--init-policy``),
+    the policy file's path and SHA-256.
 ``metrics.csv``
     One row per update: steps, wall time, episode return and length, reward per step, approximate
     KL, clip fraction, explained variance, entropy, losses, action std, learning rate, the logged
-    info means, the seconds spent in the environment, in the networks, in the update and in
-    writing files, and steps per second.
+    info means and steps per second.
 ``checkpoint.pt``
     Everything needed to continue exactly (network, optimiser, random streams, the
     environments' state), as tensors and plain values only (:mod:`rl.snapshot`).
@@ -49,6 +49,7 @@ import ast
 import csv
 import dataclasses
 import datetime as _dt
+import hashlib
 import inspect
 import io
 import itertools
@@ -69,15 +70,24 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from rl.policy import load_torch_data, save_torch
-from rl.ppo import PPO, PRESETS, PPOSettings
+from rl import snapshot
+from rl.policy import CHECKPOINT_FORMAT, _policy_payload, load_torch_data, save_torch
+from rl.ppo import PPO, PRESETS, PPOSettings, _Carry, make_envs
 from threecc.command_line import ArgumentParser
 from threecc.files import temporary_name_pattern, write_bytes
 
-__all__ = ["field_docs", "main", "remove_stale_temporaries", "resume", "train"]
+__all__ = [
+    "field_docs",
+    "from_state_dict",
+    "main",
+    "remove_stale_temporaries",
+    "resume",
+    "state_dict",
+    "train",
+]
 
 #: Metrics that measure time and so differ between otherwise identical runs.
-TIMING_COLUMNS = ("time_s", "env_s", "policy_s", "update_s", "steps_per_s", "io_s")
+TIMING_COLUMNS = ("time_s", "steps_per_s")
 
 
 class _BadInput(ValueError):
@@ -177,6 +187,10 @@ def _now() -> str:
 
 def _run_info(settings: PPOSettings, command: Sequence[str] | None) -> dict[str, Any]:
     revision, dirty = _git_revision()
+    init = None
+    if settings.init_policy is not None:
+        digest = hashlib.sha256(Path(settings.init_policy).read_bytes()).hexdigest()
+        init = {"path": settings.init_policy, "sha256": digest}
     return {
         "git_revision": revision,
         "git_dirty": dirty,
@@ -184,6 +198,7 @@ def _run_info(settings: PPOSettings, command: Sequence[str] | None) -> dict[str,
         "command": list(command) if command is not None else None,
         "started": _now(),
         "resumed": [],
+        "init_policy": init,
         "python": platform.python_version(),
         "numpy": np.__version__,
         "torch": torch.__version__,
@@ -197,6 +212,96 @@ def default_run_dir(settings: PPOSettings) -> Path:
     name = settings.env_id.split(":")[-1].replace("/", "_")
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     return Path("runs") / f"{name}-seed{settings.seed}-{stamp}"
+
+
+# ----------------------------------------------------------------------------------------------
+# Checkpoints: the whole state of a run, as data
+# ----------------------------------------------------------------------------------------------
+#: The parts of :func:`state_dict` that :func:`from_state_dict` reads.
+_STATE_KEYS = ("settings", "policy", "optimizer", "return_rms", "generator", "rng")
+_STATE_KEYS += ("update_index", "global_step", "carry", "envs")
+
+
+def state_dict(agent: PPO) -> dict[str, Any]:
+    """Everything `agent` needs to continue exactly, as tensors and plain values (no pickled code).
+
+    Network, optimiser, random streams, counters, the rollout carry and the environments'
+    state (:func:`rl.snapshot.capture`): ``torch.load(..., weights_only=True)`` reads it.
+
+    Raises
+    ------
+    ValueError
+        If the environments hold state that :mod:`rl.snapshot` cannot save as data (the
+        message names the attribute).
+    """
+    try:
+        envs = snapshot.capture(agent.envs)
+    except ValueError as error:
+        raise ValueError(f"the run cannot be checkpointed: envs: {error}") from None
+    carry = None if agent.carry is None else snapshot.capture(dataclasses.asdict(agent.carry))
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "settings": agent.settings.to_dict(),
+        "policy": _policy_payload(agent.network),
+        "optimizer": agent.optimizer.state_dict(),
+        "return_rms": agent.return_rms.state_dict(),
+        "generator": agent.generator.get_state(),
+        "rng": agent.rng.bit_generator.state,
+        "update_index": agent.update_index,
+        "global_step": agent.global_step,
+        "carry": carry,
+        "envs": envs,
+    }
+
+
+def from_state_dict(state: dict[str, Any], envs: Any = None) -> PPO:
+    """Rebuild a :class:`~rl.PPO` run from :func:`state_dict`, environments included.
+
+    Parameters
+    ----------
+    state : dict
+        A :func:`state_dict` (as read from a checkpoint file: checked, not trusted).
+    envs : gymnasium.vector.VectorEnv, optional
+        Fresh environments built like the saved ones, to receive their state; by default
+        :func:`rl.ppo.make_envs` of the saved settings (what :class:`~rl.PPO` does with
+        ``envs=None``).
+
+    Raises
+    ------
+    ValueError
+        If ``state`` is not a PPO checkpoint, lacks a part, or does not fit the environments.
+    """
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"not a PPO checkpoint (expected format {CHECKPOINT_FORMAT!r})")
+    missing = [k for k in _STATE_KEYS if k not in state]
+    if missing:
+        raise ValueError(f"the PPO checkpoint lacks {', '.join(missing)}")
+    if not isinstance(state["settings"], dict):
+        raise ValueError("the PPO checkpoint's settings are not a dict of settings")
+    try:
+        settings = PPOSettings(**state["settings"])
+    except TypeError as error:  # an unknown or missing field name
+        raise ValueError(f"the PPO checkpoint's settings: {error}") from None
+    fresh = envs if envs is not None else make_envs(settings)
+    try:
+        # The saved network replaces a warm start: its policy file is not needed to resume.
+        start = dataclasses.replace(settings, init_policy=None)
+        agent = PPO(snapshot.restore(state["envs"], fresh), start)
+        agent.settings = settings
+        agent.network.load_state_dict(state["policy"]["state_dict"])
+        agent.optimizer.load_state_dict(state["optimizer"])
+        agent.return_rms.load_state_dict(state["return_rms"])
+        agent.generator.set_state(state["generator"])
+        agent.rng.bit_generator.state = state["rng"]
+        agent.update_index = int(state["update_index"])
+        agent.global_step = int(state["global_step"])
+        carry = state["carry"]
+        agent.carry = None if carry is None else _Carry(**snapshot.restore(carry))
+    except (KeyError, TypeError, RuntimeError, AttributeError) as error:
+        # load_state_dict raises RuntimeError on mismatched tensors.
+        message = " ".join(str(error).split())
+        raise ValueError(f"malformed PPO checkpoint: {type(error).__name__}: {message}") from None
+    return agent
 
 
 # ----------------------------------------------------------------------------------------------
@@ -299,7 +404,7 @@ def resume(
     if settings is not None and settings != saved:
         raise _BadInput(_difference(saved, settings, run_dir))
     try:
-        agent = PPO.from_state_dict(state)
+        agent = from_state_dict(state)
     except (TypeError, ImportError, gym.error.Error) as error:
         raise _BadInput(f"cannot rebuild the environments of {run_dir}: {error}") from None
     remove_stale_temporaries(run_dir)
@@ -395,14 +500,12 @@ def _loop(
     board = tensorboard_log(run_dir, agent.global_step)  # a no-op without tensorboard
     start = last_save = time.perf_counter()
     done_here = since_save = 0
-    io_seconds = 0.0  # writing files since the previous row: part of "where the time goes"
     try:
         while not agent.done:
             metrics = agent.iterate()
             metrics = {"update": metrics.pop("update"), "steps": metrics.pop("steps")} | {
                 "time_s": elapsed + time.perf_counter() - start,
                 **metrics,
-                "io_s": io_seconds,
             }
             history.append(metrics)
             board.write(metrics)
@@ -420,7 +523,6 @@ def _loop(
                 plot_learning_curve(history, run_dir / "learning_curve.png", title=_title(settings))
                 last_save = time.perf_counter()
                 since_save = 0
-            io_seconds = time.perf_counter() - tic
             bar.update(settings.batch_size)
             bar.set_postfix(_postfix(metrics), refresh=False)
             if final:
@@ -450,7 +552,7 @@ def _loop(
 def _save_checkpoint(
     agent: PPO, run_dir: Path, history: list[dict[str, float]], elapsed: float
 ) -> None:
-    state = agent.state_dict()
+    state = state_dict(agent)
     state["metrics"] = history
     state["elapsed_s"] = elapsed
     save_torch(state, run_dir / "checkpoint.pt")
@@ -651,6 +753,9 @@ def build_parser() -> argparse.ArgumentParser:
         elif hint == float | None:
             kwargs["type"] = _optional_float
             kwargs["metavar"] = "FLOAT|none"
+        elif hint == str | None:
+            kwargs["type"] = str
+            kwargs["metavar"] = "PATH"
         elif hint is str:
             kwargs["type"] = str
         elif typing.get_origin(hint) is dict:

@@ -19,7 +19,7 @@ from hypothesis.extra import numpy as hnp
 from rl import PointingVectorEnv, load_policy, snapshot
 from rl.policy import ActorCritic, Policy, _policy_payload
 from rl.ppo import PPO, PPOSettings
-from rl.train import main, remove_stale_temporaries, train
+from rl.train import main, remove_stale_temporaries, state_dict, train
 
 
 class _Payload:
@@ -244,7 +244,7 @@ def test_ppo_refuses_to_checkpoint_what_it_cannot_save_as_data():
     agent = PPO(None, SETTINGS)
     agent.envs.envs[0].unwrapped.mystery = io.BytesIO()
     with pytest.raises(ValueError, match=r"cannot be checkpointed.*mystery.*BytesIO"):
-        agent.state_dict()
+        state_dict(agent)
 
 
 @pytest.mark.parametrize(

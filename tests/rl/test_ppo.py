@@ -24,6 +24,7 @@ from rl.ppo import (
     explained_variance,
     ppo_update,
 )
+from rl.train import from_state_dict, state_dict
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -243,7 +244,6 @@ def test_initialisation_is_orthogonal_and_seeded():
         ("target_kl", -1.0, "target_kl must be positive or none"),
         ("anneal_lr", 1, "anneal_lr must be true or false"),
         ("num_steps", 2.5, "num_steps must be an integer"),
-        ("vectorization", "async", "vectorization must be one of"),
         ("env_kwargs", {"f": object()}, "env_kwargs must be JSON-serialisable"),
     ],
 )
@@ -270,7 +270,7 @@ def test_thesis_preset_is_the_thesis():
 # ----------------------------------------------------------------------------------------------
 def _carry_for(envs, obs):
     n = envs.num_envs
-    return _Carry(obs, np.zeros(n, bool), np.zeros(n), np.zeros(n, np.int64), np.zeros(n))
+    return _Carry(obs, np.zeros(n), np.zeros(n, np.int64), np.zeros(n))
 
 
 def test_rollout_keeps_unclipped_actions_and_clips_at_the_env():
@@ -294,9 +294,10 @@ def test_rollout_keeps_unclipped_actions_and_clips_at_the_env():
     np.testing.assert_allclose(ro.log_probs.numpy(), expected, rtol=1e-5, atol=1e-5)
 
 
-@pytest.mark.parametrize("mode", ["SameStep", "NextStep"])
-def test_rollout_bootstraps_truncations_only(mode):
-    envs = gym.make_vec("test_ppo/Counter-v0", 3, "sync", vector_kwargs={"autoreset_mode": mode})
+def test_rollout_bootstraps_truncations_only():
+    envs = gym.make_vec(
+        "test_ppo/Counter-v0", 3, "sync", vector_kwargs={"autoreset_mode": "SameStep"}
+    )
     obs, _ = envs.reset(seed=0)
     network = ActorCritic(2, 1, [-1.0], [1.0], init_action_std=1.0, normalize_obs=False)
     carry = _carry_for(envs, obs)
@@ -311,15 +312,7 @@ def test_rollout_bootstraps_truncations_only(mode):
     np.testing.assert_allclose(ro.next_values[truncated], v_final[truncated], rtol=1e-5)
     # Every valid episode is 1-step rewarded and ends at step 3 (terminated) or 5 (truncated).
     assert set(ro.episode_lengths) <= {3, 5} and len(ro.episode_lengths) == ro.done.sum()
-    np.testing.assert_array_equal(ro.raw_rewards, ro.valid.astype(float))
-    if mode == "NextStep":
-        # The step after each episode end is the reset step: no transition.
-        expected_valid = np.ones_like(ro.valid)
-        expected_valid[1:] = ~ro.done[:-1]
-        np.testing.assert_array_equal(ro.valid, expected_valid)
-        assert not ro.valid.all()
-    else:
-        assert ro.valid.all()
+    np.testing.assert_array_equal(ro.raw_rewards, np.ones(ro.done.shape))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -433,7 +426,7 @@ def test_same_seed_same_run_and_global_rng_untouched():
     t_state, n_state = torch.random.get_rng_state(), np.random.get_state()[1].copy()  # noqa: NPY002
     b = PPO(None, settings).learn()
     c = PPO(None, PPOSettings(**{**settings.to_dict(), "seed": 1})).learn()
-    timing = {"env_s", "policy_s", "update_s", "steps_per_s"}
+    timing = {"steps_per_s"}
     np.testing.assert_equal(
         [{k: v for k, v in m.items() if k not in timing} for m in a],
         [{k: v for k, v in m.items() if k not in timing} for m in b],
@@ -450,14 +443,14 @@ def test_state_dict_round_trip_continues_identically():
     first = PPO(None, settings)
     first.iterate()
     first.iterate()
-    second = PPO.from_state_dict(first.state_dict())
+    second = from_state_dict(state_dict(first))
     second.learn()
     for (name, p), q in zip(
         straight.network.state_dict().items(), second.network.state_dict().values(), strict=True
     ):
         assert torch.equal(p, q), name
     with pytest.raises(ValueError, match="not a PPO checkpoint"):
-        PPO.from_state_dict({"format": "something else"})
+        from_state_dict({"format": "something else"})
 
 
 def test_policy_file_loads_in_a_fresh_process(tmp_path):
@@ -465,7 +458,7 @@ def test_policy_file_loads_in_a_fresh_process(tmp_path):
     agent.learn()
     path = tmp_path / "policy.pt"
     agent.policy().save(path)
-    torch.save(agent.state_dict(), tmp_path / "checkpoint.pt")
+    torch.save(state_dict(agent), tmp_path / "checkpoint.pt")
     obs = np.random.default_rng(7).uniform(-1, 1, (5, 2)).astype(np.float32)
     here = load_policy(path)(obs)
     np.testing.assert_array_equal(here, agent.policy()(obs))
@@ -505,11 +498,9 @@ def test_env_count_must_match_settings():
         PPO(envs, _reach_settings())
 
 
-def test_next_step_envs_learn_too():
-    # gymnasium's default autoreset mode (reset steps masked out of the update).
+def test_next_step_envs_are_refused():
+    # gymnasium's default autoreset mode has no final observation to bootstrap a truncation from.
     envs = gym.make_vec("test_ppo/Reach1D-v0", 8, "sync")
     assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-    settings = _reach_settings(total_steps=8 * 32 * 30)
-    agent = PPO(envs, settings)
-    agent.learn()
-    assert _evaluate(agent.policy(), episodes=32) > -4.0
+    with pytest.raises(ValueError, match="autoreset_mode NEXT_STEP; PPO needs SAME_STEP"):
+        PPO(envs, _reach_settings())

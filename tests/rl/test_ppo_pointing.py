@@ -12,6 +12,7 @@ import rl
 from rl._core import MODELS
 from rl.policy import load_policy
 from rl.ppo import PPO, PPOSettings
+from rl.train import from_state_dict, state_dict
 
 HUMAN = MODELS["human"]
 
@@ -76,7 +77,7 @@ def test_checkpointed_pointing_run_continues_identically():
     straight.learn()
     first = PPO(None, settings)
     first.iterate()
-    second = PPO.from_state_dict(first.state_dict())
+    second = from_state_dict(state_dict(first))
     second.learn()
     for (name, p), q in zip(
         straight.network.state_dict().items(), second.network.state_dict().values(), strict=True

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import subprocess
 import sys
@@ -81,8 +82,6 @@ def test_run_folder_holds_everything(straight_run):
         "entropy",
         "steps_per_s",
         "time_s",
-        "env_s",
-        "update_s",
     ):
         assert column in rows[0], column
     # Each environment's first episode ends at step 200 (update 4), the second at 400 (update 7).
@@ -256,3 +255,60 @@ def test_checkpoint_schedule(options, expected, tmp_path, monkeypatch):
     train(SETTINGS, tmp_path / "run", progress=False, **options)
     # The default, every 30 s, writes only the final checkpoint of this 2-second run.
     assert saved == expected
+
+
+# ----------------------------------------------------------------------------------------------
+# Warm start (init_policy)
+# ----------------------------------------------------------------------------------------------
+def test_a_warm_started_run_begins_with_the_policy_it_was_given(straight_run):
+    source = straight_run / "policy.pt"
+    policy = load_policy(source)
+    agent = PPO(None, dataclasses.replace(SETTINGS, seed=7, init_policy=str(source)))
+    obs = np.random.default_rng(3).uniform(-1, 1, (9, 3))
+    obs[:, 2] *= 8.0  # Pendulum's angular velocity
+    np.testing.assert_array_equal(agent.policy()(obs), policy(obs))
+    for name, tensor in policy.network.state_dict().items():  # critic and statistics too
+        assert torch.equal(agent.network.state_dict()[name], tensor), name
+    cold = PPO(None, dataclasses.replace(SETTINGS, seed=7))
+    assert not np.array_equal(cold.policy()(obs), policy(obs))  # the file made the difference
+    # Everything else starts fresh: no optimiser moments, no return statistics.
+    assert agent.optimizer.state_dict()["state"] == {} and float(agent.return_rms.count) == 0
+
+
+def test_a_policy_file_that_does_not_fit_is_refused(straight_run, tmp_path, capsys):
+    small = dataclasses.replace(SETTINGS, hidden_units=8)
+    PPO(None, small).policy().save(tmp_path / "small.pt")
+    with pytest.raises(ValueError, match=r"its network is 3 observations -> 2 x 8 units") as info:
+        PPO(None, dataclasses.replace(SETTINGS, init_policy=str(tmp_path / "small.pt")))
+    assert "this one is 3 observations -> 2 x 128 units -> 1 actions" in str(info.value)
+    PPO(None, dataclasses.replace(SETTINGS, obs_clip=5.0)).policy().save(tmp_path / "clip.pt")
+    with pytest.raises(ValueError, match=r"obs_clip=5\.0; this one is .* obs_clip=10\.0"):
+        PPO(None, dataclasses.replace(SETTINGS, init_policy=str(tmp_path / "clip.pt")))
+    with pytest.raises(ValueError, match="is not a policy file"):
+        PPO(None, dataclasses.replace(SETTINGS, init_policy=str(straight_run)))
+    args = [*CLI, "--run-dir", str(tmp_path / "run"), "--init-policy", str(tmp_path / "small.pt")]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "does not fit" in err
+    assert not (tmp_path / "run" / "settings.json").exists()
+
+
+def test_a_warm_started_run_records_its_policy_and_resumes_exactly(straight_run, tmp_path):
+    init = tmp_path / "init.pt"
+    init.write_bytes((straight_run / "policy.pt").read_bytes())
+    warm = dataclasses.replace(SETTINGS, init_policy=str(init))
+    straight = train(warm, tmp_path / "straight", progress=False)
+    info = json.loads((straight / "run.json").read_text())
+    digest = hashlib.sha256(init.read_bytes()).hexdigest()
+    assert info["init_policy"] == {"path": str(init), "sha256": digest}
+    # The CLI's --init-policy, stopped after 2 updates, then resumed without the file: the
+    # checkpoint holds the network, so the warm start is not read again.
+    stopped = tmp_path / "stopped"
+    args = [*CLI, "--run-dir", str(stopped), "--max-updates", "2", "--init-policy", str(init)]
+    assert main(args) == 0
+    assert PPOSettings(**json.loads((stopped / "settings.json").read_text())) == warm
+    init.unlink()
+    assert main(["--resume", str(stopped), "--no-progress"]) == 0
+    _assert_same_run(straight, stopped)
+    cold = read_metrics(straight_run / "metrics.csv")
+    assert _without_timing(read_metrics(straight / "metrics.csv")) != _without_timing(cold)
