@@ -1,5 +1,6 @@
 """The policies shipped in rl/policies still do what their READMEs say on today's environment."""
 
+import hashlib
 import json
 
 import numpy as np
@@ -15,6 +16,7 @@ from validation.protocol import SHIPPED_POLICY, THESIS_POLICY, ZONES, draw_subje
 
 #: The ranges of target sizes the shipped agent was trained over (its README's command).
 TRAINING = {"amplitude": [0.2, 0.45], "target_width": [0.03, 0.2]}
+WARMUP = SHIPPED_POLICY.with_name("pointing-3cc-r-warmup")
 #: Jang et al.'s recorded person through validation.kinematics (docs/humanlike.rst).
 PERSON_PEAK_SPEED = 0.534  # m/s
 PERSON_TORQUE_RATE = 4.25  # N·m/s, median while pointing
@@ -23,7 +25,8 @@ PERSON_TORQUE_RATE = 4.25  # N·m/s, median while pointing
 @pytest.mark.parametrize(
     ("folder", "env_kwargs"),
     [
-        (SHIPPED_POLICY, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING}),
+        (SHIPPED_POLICY, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING, "change_cost": 4800}),
+        (WARMUP, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING}),
         (THESIS_POLICY, {"effort": "3cc-r", "tau_f": 0.1, "model": "thesis"}),
     ],
 )
@@ -34,6 +37,12 @@ def test_shipped_policies_have_their_provenance(folder, env_kwargs):
     assert run["seed"] == settings["seed"] == 0
     assert settings["env_kwargs"] == env_kwargs
     assert (folder / "policy.pt").stat().st_size < 500_000  # small, as promised
+    # A warm-started policy names the file it started from, and that file is shipped.
+    start = run.get("init_policy")
+    if start is not None:
+        assert settings["init_policy"] == start["path"]
+        shipped = folder.parents[2] / start["path"]
+        assert hashlib.sha256(shipped.read_bytes()).hexdigest() == start["sha256"]
 
 
 def test_the_thesis_policy_points_at_its_issue_standard():
@@ -77,23 +86,25 @@ def _shipped_kinematics(zones, per_zone, pointing=30.0, rest=10.0):
 
 
 def test_the_shipped_policy_moves_like_a_person_where_it_was_shown_to():
-    # What the human-like user achieved (docs/pointing_agent.rst), as regression bounds with a
-    # margin; the thesis's agent fails all but the hit rate and the path (peak speed 8.2 m/s,
-    # torque rate 102 N·m/s, elbow 150° at rest).
+    # What the human-like user achieved (docs/pointing_agent.rst; 20 agents there, 4 here), as
+    # regression bounds with a margin; the thesis's agent fails all but the hit rate and the
+    # path (peak speed 8.2 m/s, torque rate 102 N·m/s, elbow 150° at rest), the warm-up agent
+    # the speed (first hit 0.35 s after the switch, peak 1.34 m/s). The slowed agent misses
+    # far targets of the waist-straight zone (0.58-0.69 hit there with 5 agents).
     row = _shipped_kinematics(("shoulder-bent", "waist-straight"), 2)
-    assert row["hit_fraction"] >= 0.8
+    assert row["hit_fraction"] >= 0.7
+    assert row["switch_duration_s"] >= 0.4
     assert row["switch_path_ratio"] <= 1.3
-    assert row["switch_peak_speed_m_s"] <= 4 * PERSON_PEAK_SPEED
+    assert row["switch_peak_speed_m_s"] <= 2.2 * PERSON_PEAK_SPEED
     assert row["torque_rate_median_Nm_s"] <= 3 * PERSON_TORQUE_RATE
     assert row["rest_elbow_flexion_deg"] <= 30.0
-    assert row["rest_segment_speed_m_s"] <= 0.05
+    assert row["rest_segment_speed_m_s"] <= 0.06
 
 
 @pytest.mark.benchmark
 def test_the_shipped_policy_meets_every_goal_of_the_human_like_issue():
     # The issue's goals in full (20 agents, four zones, protocol G1). Not met today, measured in
-    # docs/pointing_agent.rst: the time from switch to hit (0.35 s against 0.4-1.0) and the peak
-    # speed (1.34 m/s against at most 2 x 0.534).
+    # docs/pointing_agent.rst: the hit rate (0.84-0.87 over three seeds against 0.9).
     row = _shipped_kinematics(tuple(ZONES), 5, pointing=60.0, rest=20.0)
     assert row["hit_fraction"] >= 0.9
     assert 0.4 <= row["switch_duration_s"] <= 1.0
