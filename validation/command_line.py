@@ -20,12 +20,16 @@ from validation.protocol import SHIPPED_POLICY, Policy
 __all__ = ["add_policy_argument", "load_policy_or_fail"]
 
 
-def add_policy_argument(parser: argparse.ArgumentParser) -> None:
-    """``--policy``, by default :data:`validation.protocol.SHIPPED_POLICY`."""
+def add_policy_argument(
+    parser: argparse.ArgumentParser,
+    default: Path = SHIPPED_POLICY,
+    what: str = "the shipped policy",
+) -> None:
+    """``--policy``, by default `default` (:data:`validation.protocol.SHIPPED_POLICY`)."""
     parser.add_argument(
         "--policy",
-        default=str(SHIPPED_POLICY),
-        help="run folder or policy file of rl.train (default: the shipped policy); read as "
+        default=str(default),
+        help=f"run folder or policy file of rl.train (default: {what}); read as "
         "data (weights only, never pickled code: a file from elsewhere cannot run code)",
     )
 

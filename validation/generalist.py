@@ -36,7 +36,7 @@ from threecc.command_line import UsageError, check_output_folder
 from validation.command_line import add_policy_argument, load_policy_or_fail
 from validation.evaluate import evaluate
 from validation.layout_study import run_layout
-from validation.protocol import Policy
+from validation.protocol import GENERALIST_POLICY, SHIPPED_POLICY, Policy
 from validation.recorded import RecordedComparison, compare_with_recording, default_recording
 from validation.report import csv_text, png_bytes, table_markdown, write_file_set
 
@@ -368,11 +368,12 @@ def add_parser(commands) -> None:
         "generalist",
         help="does one agent serve every body and layout? the generalist beside a specialist",
     )
-    add_policy_argument(parser)
+    add_policy_argument(parser, GENERALIST_POLICY, "the shipped generalist")
     parser.add_argument(
         "--specialist",
-        required=True,
-        help="run folder or policy file of the specialist it is compared with",
+        default=str(SHIPPED_POLICY),
+        help="run folder or policy file of the specialist it is compared with (default: the "
+        "shipped human-like agent)",
     )
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     parser.add_argument("--layouts", type=int, default=8, help="held-out layouts")

@@ -41,7 +41,13 @@ from threecc.command_line import UsageError, check_output_folder
 from validation.borg_scale import BEYOND, SCALE_MAX, flag, is_beyond, shade_beyond
 from validation.borg_study import STUDY_SEED, pointing_period_ends, policy_provenance, t_interval
 from validation.command_line import add_policy_argument, load_policy_or_fail
-from validation.protocol import BORG_SLOPE, Policy, borg_from_torque, run_episodes
+from validation.protocol import (
+    BORG_SLOPE,
+    GENERALIST_POLICY,
+    Policy,
+    borg_from_torque,
+    run_episodes,
+)
 from validation.report import Report, csv_text, png_bytes, write_file_set
 
 #: "heavy" on the Borg CR10 scale.
@@ -652,7 +658,7 @@ def add_parser(commands) -> None:
         "male:F,stature=p5-p95,mass=p5-p95,n=N,seed=S, A+B, or a .json file "
         "(default thesis:24, the Borg study's)",
     )
-    add_policy_argument(parser)
+    add_policy_argument(parser, GENERALIST_POLICY, "the shipped generalist")
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     parser.add_argument("--seed", type=int, default=STUDY_SEED, help="seed of the environments")
     parser.add_argument(

@@ -49,6 +49,9 @@ Policy = Callable[[np.ndarray], np.ndarray]
 SHIPPED_POLICY = Path(rl.__file__).resolve().parent / "policies" / "pointing-3cc-r"
 #: The thesis's agent: trained on the thesis's task (``model="thesis"``), shipped for comparison.
 THESIS_POLICY = SHIPPED_POLICY.with_name("pointing-3cc-r-thesis")
+#: The agent trained over targets anywhere in reach and bodies across a population
+#: (:mod:`validation.generalist`): the layout command's.
+GENERALIST_POLICY = SHIPPED_POLICY.with_name("pointing-generalist")
 
 
 #: Borg CR10 units per %MVC of M_F (Jang et al. 2017; thesis §5.3).
