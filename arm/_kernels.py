@@ -31,6 +31,9 @@ import numba
 import numpy as np
 
 jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+# Arm's kernels, about a microsecond each, keep the GIL: releasing and taking it back around
+# every call cost a good part of that (Arm.step with a joint stop and Arm.observe 1.2x slower).
+_short = numba.njit(cache=True)
 # Helpers are inlined into their callers by numba (same numbers; in `advance`, the call of each,
 # with its array arguments, cost more than the few dozen operations inside: 1.8x overall).
 _inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -216,7 +219,7 @@ def _chain(q, rotations, translations, axes, frame_rotations, origins):
         parent_origin = origins[i]
 
 
-@jit
+@_short
 def positions(q, rotations, translations, axes, points, out):
     """World positions of the elbow, wrist and fingertip into ``out`` (3, 3).
 
@@ -235,7 +238,7 @@ def positions(q, rotations, translations, axes, points, out):
             out[j + 1, k] = origins[3, k] + point[k]
 
 
-@jit
+@_short
 def observe(q, v, rotations, translations, axes, points, upper_com, out):
     """Segment positions and velocities in the world frame, into ``out`` (21,).
 
@@ -283,7 +286,7 @@ def observe(q, v, rotations, translations, axes, points, upper_com, out):
     _cross_add(lower, point, out[12:15])
 
 
-@jit
+@_short
 def prepare_step(q, v, tau, damping, lower, upper, out):
     """``out = tau - damping * v``; returns the index of the first joint of `q` outside its
     limits, or -1."""
@@ -295,7 +298,7 @@ def prepare_step(q, v, tau, damping, lower, upper, out):
     return outside
 
 
-@jit
+@_short
 def semi_implicit_euler(q, v, a, dt, lower, upper, q_new, v_new):
     """``v' = v + dt a``, ``q' = q + dt v'`` (``pin.integrate`` for revolute joints); returns
     whether ``q'`` is within the limits."""
@@ -308,7 +311,7 @@ def semi_implicit_euler(q, v, a, dt, lower, upper, q_new, v_new):
     return inside
 
 
-@jit
+@_short
 def joint_stop(minv, q, v_new, dt, lower, upper, iterations, tolerance, q_new):
     """Replace ``v_new`` by the velocities that end the step on the stops, and update
     ``q_new``: :func:`limit_velocity` on the box ``[(lower - q)/dt, (upper - q)/dt]``.
@@ -331,7 +334,7 @@ def joint_stop(minv, q, v_new, dt, lower, upper, iterations, tolerance, q_new):
         q_new[i] = min(max(q[i] + dt * projected[i], lower[i]), upper[i])
 
 
-@jit
+@_short
 def target_load(torque, scale, load, overload):
     """The six-direction split of one torque 3-vector, clipped at 100.
 
