@@ -9,7 +9,8 @@ differences between people?
 
 Both placements ship as layout files (:doc:`/layouts`), written relative to the eyes so that
 each person gets the menu at their own eye height. Twelve virtual subjects of the thesis's
-population perform both with the shipped agent; the shoulder torque of the simulated motion
+population perform both with the shipped generalist agent (trained over bodies and targets
+anywhere in reach, the layout command's agent); the shoulder torque of the simulated motion
 gives a Borg CR10 estimate over time. The command line does the same with ``python -m
 validation layout vr-menu-eye.json vr-menu-chest.json --population thesis:12 --out results``
 and writes a report.
@@ -29,13 +30,13 @@ from validation.layout_study import (
     ranking,
     run_layout,
 )
-from validation.protocol import SHIPPED_POLICY
+from validation.protocol import GENERALIST_POLICY
 
 shipped = Path(validation.__file__).parent / "layouts"
 eye = read_layout(shipped / "vr-menu-eye.json")
 chest = read_layout(shipped / "vr-menu-chest.json")
 people = parse_population("thesis:12")
-env_kwargs = policy_env_kwargs(SHIPPED_POLICY)
+env_kwargs = policy_env_kwargs(GENERALIST_POLICY)
 
 # %%
 # Checks before any number
@@ -59,7 +60,7 @@ print(problems[0].message)
 # Both placements, the same people
 # --------------------------------
 
-policy = load_policy(SHIPPED_POLICY)
+policy = load_policy(GENERALIST_POLICY)
 results = [
     run_layout(policy, layout, people, env_kwargs=env_kwargs, progress=False)
     for layout in (eye, chest)
@@ -93,6 +94,6 @@ print(
 )
 
 # %%
-# These are predictions of a simulated user trained on the thesis's task (not ratings of
-# people): the agent does not let its arm hang in the rests as people do (see
-# :doc:`/pointing_agent`), so its Borg CR10 hardly recovers there.
+# These are predictions of a simulated user (not ratings of people): it moves at about a
+# person's speed and lets its arm hang in the rests, but misses more small and far targets
+# than people do (:ref:`generalist`), and only the shoulder enters the Borg estimate.
