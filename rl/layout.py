@@ -683,31 +683,24 @@ def check_layout(
         nearest = arm_pkg.fingertip_distances(person.anthropometry)[0]
         for label, p, w in zip(layout.labels, positions, layout.widths, strict=True):
             distance = float(np.linalg.norm(p))
-            if distance + 0.5 * float(w) < nearest + reach_margin:
-                problems.append(
-                    Problem(
-                        "reach",
-                        layout.name,
-                        label,
-                        person.label,
-                        f"target {label} is {distance:.3f} m from the shoulder of {person.label} "
-                        f"(its far edge {distance + 0.5 * float(w):.3f} m), nearer than the "
-                        f"fingertip comes with the elbow flexed to its stop, {nearest:.3f} m + "
-                        f"{reach_margin:g} m margin",
-                    )
+            where = f"target {label} is {distance:.3f} m from the shoulder of {person.label}"
+            far_edge, near_edge = distance + 0.5 * float(w), distance - 0.5 * float(w)
+            unreachable = []
+            if far_edge < nearest + reach_margin:
+                unreachable.append(
+                    f"{where} (its far edge {far_edge:.3f} m), nearer than the fingertip comes "
+                    f"with the elbow flexed to its stop, {nearest:.3f} m + {reach_margin:g} m "
+                    "margin"
                 )
-            if distance - 0.5 * float(w) > reach:
-                problems.append(
-                    Problem(
-                        "reach",
-                        layout.name,
-                        label,
-                        person.label,
-                        f"target {label} is {distance:.3f} m from the shoulder of {person.label} "
-                        f"(its near edge {distance - 0.5 * float(w):.3f} m), beyond the reach "
-                        f"{person.reach:.3f} m - {reach_margin:g} m margin",
-                    )
+            if near_edge > reach:
+                unreachable.append(
+                    f"{where} (its near edge {near_edge:.3f} m), beyond the reach "
+                    f"{person.reach:.3f} m - {reach_margin:g} m margin"
                 )
+            problems += [
+                Problem("reach", layout.name, label, person.label, message)
+                for message in unreachable
+            ]
             reasons = region.contains(p, float(w))
             if reasons:
                 problems.append(

@@ -12,11 +12,30 @@ from rl import Schedule
 from validation import kinematics
 from validation.evaluate import policy_env_kwargs
 from validation.metrics import summarize
-from validation.protocol import SHIPPED_POLICY, THESIS_POLICY, ZONES, draw_subjects, run_protocol
+from validation.protocol import (
+    GENERALIST_POLICY,
+    SHIPPED_POLICY,
+    THESIS_POLICY,
+    ZONES,
+    draw_subjects,
+    run_protocol,
+)
 
 #: The ranges of target sizes the shipped agent was trained over (its README's command).
 TRAINING = {"amplitude": [0.2, 0.45], "target_width": [0.03, 0.2]}
 WARMUP = SHIPPED_POLICY.with_name("pointing-3cc-r-warmup")
+#: The generalist's training draws (its README's command; docs/layouts.rst).
+GENERALIST = {
+    "effort": "3cc-r",
+    "tau_f": 0.1,
+    "amplitude": [0.1, 0.45],
+    "target_width": [0.02, 0.2],
+    "lateral_offset": [-0.2, 0.2],
+    "zone_height": [-0.45, 0.3],
+    "within_reach": True,
+    "bodies": "male:0.5,stature=1.45-2.00,mass=40-120",
+    "change_cost": 4800,
+}
 #: Jang et al.'s recorded person through validation.kinematics (docs/humanlike.rst).
 PERSON_PEAK_SPEED = 0.534  # m/s
 PERSON_TORQUE_RATE = 4.25  # N·m/s, median while pointing
@@ -27,6 +46,7 @@ PERSON_TORQUE_RATE = 4.25  # N·m/s, median while pointing
     [
         (SHIPPED_POLICY, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING, "change_cost": 4800}),
         (WARMUP, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING}),
+        (GENERALIST_POLICY, GENERALIST),
         (THESIS_POLICY, {"effort": "3cc-r", "tau_f": 0.1, "model": "thesis"}),
     ],
 )
@@ -112,3 +132,18 @@ def test_the_shipped_policy_meets_every_goal_of_the_human_like_issue():
     assert row["switch_path_ratio"] <= 1.3
     assert row["rest_elbow_flexion_deg"] <= 30.0
     assert row["rest_segment_speed_m_s"] <= 0.05
+
+
+@pytest.mark.benchmark
+def test_the_shipped_generalist_meets_every_goal_of_the_layout_issue():
+    # The layout issue's goals for the generalist (validation.generalist). Not met today,
+    # measured in docs/layouts.rst: the held-out layouts' hit rate (0.57 against 0.9).
+    from validation.generalist import run_generalist
+    from validation.recorded import default_recording
+
+    agents = [
+        (str(path), rl.load_policy(path), policy_env_kwargs(path))
+        for path in (GENERALIST_POLICY, SHIPPED_POLICY)
+    ]
+    rows = run_generalist(*agents, default_recording(), progress=False).table()
+    assert all(row["pass"] != "FAIL" for row in rows), [r["measure"] for r in rows]
