@@ -57,12 +57,14 @@ def test_shipped_policies_have_their_provenance(folder, env_kwargs):
     assert run["seed"] == settings["seed"] == 0
     assert settings["env_kwargs"] == env_kwargs
     assert (folder / "policy.pt").stat().st_size < 500_000  # small, as promised
-    # A warm-started policy names the file it started from, and that file is shipped.
+    # A warm-started policy names the file it started from; a shipped one has its digest (an
+    # intermediate run's file is retrained by the command in the policy's README).
     start = run.get("init_policy")
     if start is not None:
-        assert settings["init_policy"] == start["path"]
-        shipped = folder.parents[2] / start["path"]
-        assert hashlib.sha256(shipped.read_bytes()).hexdigest() == start["sha256"]
+        assert settings["init_policy"] == start["path"] and len(start["sha256"]) == 64
+        if start["path"].startswith("rl/policies/"):
+            shipped = folder.parents[2] / start["path"]
+            assert hashlib.sha256(shipped.read_bytes()).hexdigest() == start["sha256"]
 
 
 def test_the_thesis_policy_points_at_its_issue_standard():
