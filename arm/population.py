@@ -21,7 +21,7 @@ A population is a list of :class:`Person`: a label, a stature and the arm's
 Segment lengths are fractions of stature (de Leva 1996, :data:`LENGTH_RATIOS`); segment
 masses, centres of mass and inertias are de Leva's (:meth:`arm.Anthropometry.from_de_leva`).
 Strength (shoulder and elbow MVT) is the thesis's distribution for the person's sex
-(:data:`arm._anthropometry.THESIS_SHOULDER_MVT`): no published relation of shoulder
+(:data:`arm.THESIS_SHOULDER_MVT`): no published relation of shoulder
 strength to stature and body mass was found that could be checked here, so strength does not
 follow body size (see ``docs/layouts.rst``).
 """
