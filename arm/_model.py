@@ -78,7 +78,6 @@ class SegmentState(NamedTuple):
     lower_arm_angular_velocity: np.ndarray
 
 
-@functools.lru_cache(maxsize=1)
 def fingertip_distances(
     anthropometry: Anthropometry, elbow_flexion: float = float(ANATOMICAL_LIMITS[1][3])
 ) -> tuple[float, float]:
@@ -101,6 +100,7 @@ def fingertip_distances(
     return near, upper + lower
 
 
+@functools.lru_cache(maxsize=1)
 def _human_model() -> pin.Model:
     """example-robot-data's human, loaded once per process (parsing it takes ~0.5 s)."""
     import example_robot_data

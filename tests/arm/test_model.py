@@ -367,3 +367,11 @@ def test_anatomical_stops_survive_pickling():
     arm = pickle.loads(pickle.dumps(Arm(joint_limits="anatomical")))
     np.testing.assert_array_equal(arm.lower, np.radians([-60.0, -60.0, -90.0, 0.0]))
     np.testing.assert_array_equal(arm.upper, np.radians([180.0, 80.0, 90.0, 150.0]))
+
+
+def test_the_human_model_is_parsed_once_per_process():
+    # Parsing example-robot-data's URDF takes ~0.3 s; every episode's reset builds an Arm, so
+    # a parse per Arm made training four times slower.
+    from arm import _model
+
+    assert _model._human_model() is _model._human_model()
