@@ -619,7 +619,9 @@ class TrainingRegion:
 class Problem:
     """A target that a person cannot reach, or that lies outside the agent's training."""
 
-    kind: str  # "reach", "training" (a target or the timing) or "body" (the person)
+    # "reach", "training" (a target or the timing), "body" (the person) or, after the
+    # simulation, "task" (the agent did not do it: validation.layout_study.undone_tasks)
+    kind: str
     layout: str
     target: str
     person: str

@@ -52,6 +52,9 @@ from validation.report import Report, csv_text, png_bytes, write_file_set
 
 #: "heavy" on the Borg CR10 scale.
 HEAVY = 5.0
+#: A person's hit rate below which the agent is said not to have done the task (the report
+#: warns: the fatigue predicted is then not the task's).
+LOW_HIT_RATE = 0.5
 #: Resamples of the bootstrap intervals, and their seed (the intervals reproduce).
 BOOTSTRAP_RESAMPLES = 4000
 BOOTSTRAP_SEED = 0
@@ -559,6 +562,7 @@ def build_report(
     reach = [p for p in problems if p.kind == "reach"]
     training = [p for p in problems if p.kind == "training"]
     bodies = {p.person for p in problems if p.kind == "body"}
+    undone = [p for p in problems if p.kind == "task"]
     beyond = [r.layout.name for r in results if is_beyond(r.borg.max())]
     report.items(
         [
@@ -583,6 +587,9 @@ def build_report(
                 if beyond
                 else f"PASSED: no Borg CR10 value beyond the scale's {SCALE_MAX:g}"
             ),
+            ("PASSED" if not undone else f"NOT MET ({len(undone)} people and layouts)")
+            + f": the agent hit at least {LOW_HIT_RATE:.0%} of the targets shown to every "
+            "person (below that its fatigue is not the task's)",
         ]
     )
     if problems:
@@ -732,6 +739,10 @@ def _command(args: argparse.Namespace) -> int:
                 f"{clock.perf_counter() - started:.1f} s",
                 file=sys.stderr,
             )
+    problems += undone_tasks(results)
+    for problem in problems:
+        if problem.kind == "task":
+            print(f"warning: {problem.layout}: {problem.message}")
     rank_rows = ranking(results)
     pairs = [
         paired_comparison(results[i], results[j])
@@ -781,6 +792,24 @@ def _command(args: argparse.Namespace) -> int:
     for path in written:
         print(f"wrote {path}")
     return 0
+
+
+def undone_tasks(results: Sequence[LayoutResult], low: float = LOW_HIT_RATE) -> list[Problem]:
+    """A ``"task"`` :class:`rl.layout.Problem` for each person and layout whose hit rate is
+    below `low`: the agent did not do the task, so the fatigue predicted is not the task's."""
+    return [
+        Problem(
+            "task",
+            result.layout.name,
+            "all",
+            person.label,
+            f"the agent hit {rate:.0%} of the targets shown to {person.label}: its fatigue "
+            "is not the task's (look at the hit rate per person)",
+        )
+        for result in results
+        for person, rate in zip(result.people, result.hit_rate(), strict=True)
+        if not rate >= low
+    ]
 
 
 def format_ranking(rows: list[dict]) -> str:

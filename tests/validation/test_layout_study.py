@@ -248,3 +248,25 @@ def test_thesis_conditions_match_the_borg_study(shipped, condition, file, popula
     np.testing.assert_allclose(result.borg, study.borg, rtol=0, atol=1e-9)
     np.testing.assert_allclose(result.final_borg(), study.at_period_ends()[:, -1], atol=1e-9)
     assert result.layout.schedule == Schedule.protocol(condition[-2:])
+
+
+def test_a_person_for_whom_the_agent_does_not_point_is_flagged():
+    from validation.layout_study import undone_tasks
+
+    layout = layout_from_dict(
+        {
+            "targets": [{"position": [0.45, 0.0, -0.1]}, {"position": [0.45, -0.2, -0.1]}],
+            "width": 0.1,
+            "switch_time": 1.5,
+            "pointing": [15],
+            "rests": [],
+        }
+    )
+    people = parse_population("average-man")
+    idle = run_layout(
+        lambda obs: np.zeros((len(obs), 4), dtype=np.float32), layout, people, progress=False
+    )
+    problems = undone_tasks([idle])
+    assert [(p.kind, p.person) for p in problems] == [("task", "average-man")]
+    assert "hit 0% of the targets" in problems[0].message
+    assert undone_tasks([idle], low=0.0) == []  # 0 >= 0: only a rate below the bar counts
