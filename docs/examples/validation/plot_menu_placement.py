@@ -43,17 +43,19 @@ env_kwargs = policy_env_kwargs(GENERALIST_POLICY)
 # ------------------------
 # Every button must be within every person's reach and inside the region the agent was
 # trained on, and every body like the bodies it was trained with; otherwise the numbers would
-# be extrapolations. The shipped agent learnt with the thesis's bodies only (body mass
-# N(80 kg, 1 kg), one set of arm lengths), so a population of mixed stature is outside it: the
-# command refuses it unless ``--allow-outside`` is given.
+# be extrapolations. The generalist learnt with men and women of 1.45-2.00 m and 40-120 kg, so
+# a population of mixed stature passes, and a person taller than that is refused by the
+# command unless ``--allow-outside`` is given.
 
 region = TrainingRegion.from_env_kwargs(env_kwargs)
 for layout in (eye, chest):
     problems = check_layout(layout, people, region)
     print(f"{layout.name}, the thesis's people: {len(problems)} problems")
 mixed = parse_population("male:0.5,stature=p10-p90,mass=p10-p90,n=12,seed=1")
-problems = check_layout(eye, mixed, region)
-print(f"{eye.name}, people of mixed stature: {len(problems)} problems, e.g.")
+print(f"{eye.name}, people of mixed stature: {len(check_layout(eye, mixed, region))} problems")
+tall = parse_population("male:1,stature=2.05,mass=95,n=1")
+problems = check_layout(eye, tall, region)
+print(f"{eye.name}, a man of 2.05 m: {len(problems)} problem(s), e.g.")
 print(problems[0].message)
 
 # %%
