@@ -394,7 +394,7 @@ def _command(args: argparse.Namespace) -> int:
     agents = []
     for path in (args.policy, args.specialist):
         policy, env_kwargs = load_policy_or_fail(path)
-        agents.append((str(path), policy, env_kwargs))
+        agents.append((Path(path).name, policy, env_kwargs))
     try:
         result = run_generalist(
             agents[0],
