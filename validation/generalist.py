@@ -394,7 +394,8 @@ def _command(args: argparse.Namespace) -> int:
     agents = []
     for path in (args.policy, args.specialist):
         policy, env_kwargs = load_policy_or_fail(path)
-        agents.append((Path(path).name, policy, env_kwargs))
+        folder = Path(path) if Path(path).is_dir() else Path(path).parent
+        agents.append((folder.name, policy, env_kwargs))
     try:
         result = run_generalist(
             agents[0],
