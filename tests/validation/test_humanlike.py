@@ -39,10 +39,13 @@ def test_humanlike_on_the_shipped_policy(tmp_path, capsys):
     # The person's figures are those of the recording (tests/validation/test_kinematics.py).
     mt = rows["movement time: person onset to stop; agent switch to hit (ID 2)"]
     assert float(mt["person"]) == pytest.approx(0.72, abs=0.04)
-    # The shipped human-like agent (docs/pointing_agent.rst): it hits, its arm hangs at rest
-    # (the thesis's agent folds the elbow to 150°), and its first hit still comes too soon.
+    # The shipped human-like agent (docs/pointing_agent.rst): in this zone it hits, its arm
+    # hangs at rest (the thesis's agent folds the elbow to 150°), and its first hit comes at
+    # the goal's pace (the warm-up agent's after 0.35 s, the thesis's after 0.10 s).
     assert float(rows["hit rate (protocol, switch 1.3 s)"]["agent"]) >= 0.9
-    assert float(mt["agent"]) < 0.4 and mt["pass"] == "FAIL"
+    assert 0.4 <= float(mt["agent"]) <= 1.0 and mt["pass"] == "pass"
+    peak = rows["peak speed, switch to hit (exact); person onset to stop"]
+    assert float(peak["agent"]) <= 2 * float(peak["person"]) and peak["pass"] == "pass"
     rest = rows["rest: elbow flexion, median"]
     assert float(rest["agent"]) <= 30 and rest["pass"] == "pass"
     assert {r["pass"] for r in rows.values()} <= {"", "pass", "FAIL"}
