@@ -169,10 +169,10 @@ def test_out_of_reach_is_refused_naming_target_and_person(tmp_path, capsys, stat
 
 def test_the_command_writes_a_self_contained_report(tmp_path, capsys):
     near = write(tmp_path, "near", {**SHORT, "targets": [{"position": [0.3, 0, -0.3]}]})
-    high = write(tmp_path, "shelf", {**SHORT, "targets": [{"position": [0.3, 0, 0.45]}]})
+    high = write(tmp_path, "shelf", {**SHORT, "targets": [{"position": [0.3, 0, 0.6]}]})
     out = tmp_path / "out"
     args = ["layout", str(near), str(high), "--population", "average-man+average-woman"]
-    assert main([*args, "--out", str(out), "--quiet"]) == 2  # the shelf is above the training
+    assert main([*args, "--out", str(out), "--quiet"]) == 2  # 0.6 m up: the generalist to 0.525
     assert "outside the agent's training" in capsys.readouterr().err
     assert main([*args, "--out", str(out), "--allow-outside"]) == 0
     captured = capsys.readouterr()
