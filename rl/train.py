@@ -73,7 +73,7 @@ import torch
 from rl import snapshot
 from rl.policy import CHECKPOINT_FORMAT, _policy_payload, load_torch_data, save_torch
 from rl.ppo import PPO, PRESETS, PPOSettings, _Carry, make_envs
-from threecc.command_line import ArgumentParser
+from threecc.command_line import ArgumentParser, json_object
 from threecc.files import temporary_name_pattern, write_bytes
 
 __all__ = [
@@ -689,16 +689,6 @@ def _optional_float(text: str) -> float | None:
     return float(text)
 
 
-def _json_object(text: str) -> dict[str, Any]:
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise argparse.ArgumentTypeError(f"not valid JSON ({error})") from None
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError("must be a JSON object such as '{\"tau_f\": 0.1}'")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The parser of ``python -m rl.train``: one option per :class:`PPOSettings` field."""
     parser = _Parser(
@@ -759,7 +749,7 @@ def build_parser() -> argparse.ArgumentParser:
         elif hint is str:
             kwargs["type"] = str
         elif typing.get_origin(hint) is dict:
-            kwargs["type"] = _json_object
+            kwargs["type"] = json_object
             kwargs["metavar"] = "JSON"
             default = json.dumps(default)
         elif typing.get_origin(hint) is tuple:

@@ -157,7 +157,7 @@ def test_cli_trains_and_resumes_in_fresh_processes(straight_run, tmp_path):
     [
         (["--no-such-option"], "unrecognized arguments: --no-such-option"),
         (["--num-envs", "two"], "argument --num-envs: invalid int value: 'two'"),
-        (["--env-kwargs", "{bad json"], "argument --env-kwargs: not valid JSON"),
+        (["--env-kwargs", "{bad json"], "argument --env-kwargs: not JSON"),
         (["--preset", "fast"], "argument --preset: invalid choice: 'fast'"),
     ],
 )
