@@ -37,7 +37,6 @@ References
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import dataclasses
 import json
@@ -45,7 +44,7 @@ import math
 import os
 import time
 import typing
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -57,6 +56,7 @@ from numpy.typing import ArrayLike
 from torch import nn
 
 from rl.policy import ActorCritic, Policy, RunningMeanStd, _gaussian_log_prob, load_weights
+from rl.threads import torch_threads
 
 __all__ = [
     "PPO",
@@ -281,21 +281,6 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
 }
 """Named settings: ``"default"`` (the defaults of :class:`PPOSettings`) and ``"thesis"``."""
-
-
-@contextlib.contextmanager
-def _torch_threads(n: int) -> Iterator[None]:
-    """Run a block with ``n`` PyTorch threads, then restore the caller's count.
-
-    Results of matrix products (and of the QR factorisation behind the orthogonal initialisation)
-    can differ in the last bit between thread counts, so every stage runs at a fixed count.
-    """
-    previous = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -693,7 +678,7 @@ class PPO:
         self.envs = envs if envs is not None else make_envs(s)
         obs_space, act_space = _check_envs(self.envs, s.num_envs)
         init_seed, sample_seed, shuffle_seed = np.random.SeedSequence(s.seed).generate_state(3)
-        with _torch_threads(1):
+        with torch_threads(1):
             self.network = ActorCritic(
                 obs_space.shape[0],
                 act_space.shape[0],
@@ -751,7 +736,7 @@ class PPO:
         lr = s.learning_rate * (1.0 - self.update_index / self.num_updates if s.anneal_lr else 1.0)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
-        with _torch_threads(1):
+        with torch_threads(1):
             rollout = collect_rollout(
                 self.envs,
                 self.network,
@@ -780,7 +765,7 @@ class PPO:
             "returns": torch.from_numpy(returns.reshape(-1)).float(),
             "values": torch.from_numpy(rollout.values.reshape(-1)).float(),
         }
-        with _torch_threads(s.torch_threads):
+        with torch_threads(s.torch_threads):
             stats = ppo_update(self.network, self.optimizer, batch, s, self.rng)
         self.update_index += 1
         self.global_step += s.batch_size
