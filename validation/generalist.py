@@ -174,7 +174,7 @@ class GeneralistResult:
             g.protocol_hit_rate,
             s.protocol_hit_rate,
             "within 10 % of the specialist",
-            abs(hit_ratio - 1) <= PROTOCOL_TOLERANCE or hit_ratio > 1,
+            hit_ratio >= 1 - PROTOCOL_TOLERANCE,
         )
         time_ratio = g.protocol_time_to_reach / s.protocol_time_to_reach
         add(
@@ -182,7 +182,7 @@ class GeneralistResult:
             g.protocol_time_to_reach,
             s.protocol_time_to_reach,
             "within 10 % of the specialist",
-            abs(time_ratio - 1) <= PROTOCOL_TOLERANCE or time_ratio < 1,
+            time_ratio <= 1 + PROTOCOL_TOLERANCE,
         )
         gh, sh = float(np.mean(g.held_out_hit_rate)), float(np.mean(s.held_out_hit_rate))
         add(
