@@ -86,6 +86,7 @@ OBS_LOW[25] = 0.0
 # (fractions of the MVTs) and the selection flag.
 _TORQUE_HIGH = np.ones(4, dtype=np.float32)
 _FLAG_HIGH = np.ones(1, dtype=np.float32)
+_WIDTH_HIGH = np.full(1, 2.0, dtype=np.float32)  # m
 
 #: The simulated user's configurations (``model=`` of :class:`rl.PointingEnv`); any keyword
 #: given explicitly overrides the model's value. ``"thesis"`` is the thesis's task exactly: the
@@ -218,6 +219,7 @@ class PointingCore:
         tau_f: float | None = None,
         tau_p: float = 0.15,
         tau_p_per_width: float = 0.0,
+        hit_bonus: float = 0.0,
         omega_p: float = 100.0,
         omega_f: float = 0.01,
         dt: float = 0.05,
@@ -244,6 +246,7 @@ class PointingCore:
         hit_speed: float | None = None,
         selection_bonus: float | None = None,
         shaping_gamma: float = 0.99,
+        observe_width: bool = False,
     ):
         if effort not in EFFORTS:
             raise ValueError(f"effort must be one of {sorted(EFFORTS)}, got {effort!r}")
@@ -252,6 +255,7 @@ class PointingCore:
         self.tau_f = DEFAULT_TAU_F[effort] if tau_f is None else _check_number(tau_f, "tau_f", 0)
         self.tau_p = _check_number(tau_p, "tau_p", 0, low_open=True)
         self.tau_p_per_width = _check_number(tau_p_per_width, "tau_p_per_width", 0)
+        self.hit_bonus = _check_number(hit_bonus, "hit_bonus", 0)
         self.omega_p = _check_number(omega_p, "omega_p", 0)
         self.omega_f = _check_number(omega_f, "omega_f", 0)
         self.dt = _check_number(dt, "dt", 0, 10.0, low_open=True)
@@ -329,6 +333,9 @@ class PointingCore:
         # With the selection reward, whether the shown target is selected is part of the state.
         self.observe_selected = self.selection_bonus > 0
         self.shaping_gamma = _check_number(shaping_gamma, "shaping_gamma", 0, 1)
+        if not isinstance(observe_width, (bool, np.bool_)):
+            raise ValueError(f"observe_width must be True or False, got {observe_width!r}")
+        self.observe_width = bool(observe_width)
         low, high = [OBS_LOW], [OBS_HIGH]
         if self.observe_torque:
             low.append(-_TORQUE_HIGH)
@@ -336,6 +343,9 @@ class PointingCore:
         if self.observe_selected:
             low.append(0 * _FLAG_HIGH)
             high.append(_FLAG_HIGH)
+        if self.observe_width:
+            low.append(0 * _WIDTH_HIGH)
+            high.append(_WIDTH_HIGH)
         self.obs_low, self.obs_high = np.concatenate(low), np.concatenate(high)
         self.noisy = self.signal_noise > 0 or self.constant_noise > 0
 
@@ -741,6 +751,8 @@ class PointingCore:
             self.observe_torque,
             self.selected,
             self.observe_selected,
+            self.radius,
+            self.observe_width,
             self.obs_low,
             self.obs_high,
             self.obs,
@@ -830,6 +842,7 @@ class PointingCore:
             self.previous,
             self.tau_p,
             self.tau_p_per_width,
+            self.hit_bonus,
             self.tau_f,
             self.omega_p,
             self.omega_f,

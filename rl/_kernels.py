@@ -177,8 +177,8 @@ def effort(effort_mode, torque, load, active, tmax, out):
 
 @njit(cache=True)
 def reward(fingertip, fingertip_before, dt, target, radius, resting, effort, applied, previous,
-           tau_p, tau_p_per_width, tau_f, omega_p, omega_f, control_cost, change_cost,
-           hit_speed, selection_bonus, selected,
+           tau_p, tau_p_per_width, hit_bonus, tau_f, omega_p, omega_f, control_cost,
+           change_cost, hit_speed, selection_bonus, selected,
            out_reward, out_rho_p, out_rho_f, out_control, out_change, out_distance,
            out_hit):  # fmt: skip
     """Reward of thesis eqs. 4.5-4.7, less the controller's costs, for the target of the step.
@@ -187,7 +187,9 @@ def reward(fingertip, fingertip_before, dt, target, radius, resting, effort, app
     `radius` of the target centre, moving at most `hit_speed` m/s on average over the step),
     else ``exp(-d² / τ_P²)``, and 0 while resting; ``ρ_F = exp(-E² / τ_F²)``. A
     `tau_p_per_width` k > 0 makes τ_P the target's width times k (``2 k radius``) instead of
-    `tau_p`, so that nearness pays as much for a small target as for a large one. With a
+    `tau_p`, so that nearness pays as much for a small target as for a large one. A
+    `hit_bonus` b > 0 pays ``ρ_P = 1 + b`` on a hit, so that the last centimetres into a small
+    target are worth more than being near it. With a
     `selection_bonus` B > 0, the pointing term pays for selecting the target instead of for
     time near it: ``ρ_P = B`` at the first hit of each presentation (`selected`, bool (N,),
     is set then) and 0 otherwise (:func:`shape` adds the guidance towards the target).
@@ -225,7 +227,7 @@ def reward(fingertip, fingertip_before, dt, target, radius, resting, effort, app
                 selected[i] = selected[i] or hit
             else:
                 tau = 2.0 * tau_p_per_width * radius[i] if tau_p_per_width > 0.0 else tau_p
-                rho_p = 1.0 if hit else np.exp(-d2 / (tau * tau))
+                rho_p = 1.0 + hit_bonus if hit else np.exp(-d2 / (tau * tau))
             out_distance[i] = d
             out_hit[i] = hit
         control = 0.0
@@ -275,7 +277,7 @@ def shape(fingertip, target, resting, presentation, shown, selected, tau_p, scal
 
 @njit(cache=True)
 def observe(segments, target, resting, switch, applied, observe_torque, selected,
-            observe_selected, low, high, obs):  # fmt: skip
+            observe_selected, radius, observe_width, low, high, obs):  # fmt: skip
     """The observations into `obs` (float32), clipped to the space's bounds.
 
     The 26 of thesis §4.4.1: `segments` (N, 21) is :meth:`arm.Arm.observe` (elbow, wrist and
@@ -283,7 +285,8 @@ def observe(segments, target, resting, switch, applied, observe_torque, selected
     centres of mass, m/s; their angular velocities, rad/s; world axes), then the
     fingertip-to-target vector (zero while resting), the switch time and the rest flag. Then,
     with `observe_torque`, the four applied joint torques (fractions of the MVTs), and with
-    `observe_selected` the selection flag (1 once the shown target is selected).
+    `observe_selected` the selection flag (1 once the shown target is selected), and with
+    `observe_width` the shown target's width (``2 radius``, m; 0 while resting).
     """
     n = segments.shape[0]
     size = obs.shape[1]
@@ -301,6 +304,9 @@ def observe(segments, target, resting, switch, applied, observe_torque, selected
             k += NJ
         if observe_selected:
             obs[i, k] = 1.0 if selected[i] else 0.0
+            k += 1
+        if observe_width:
+            obs[i, k] = 0.0 if resting[i] else 2.0 * radius[i]
         for j in range(size):
             x = obs[i, j]
             if x < low[j]:

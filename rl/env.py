@@ -196,6 +196,9 @@ class PointingEnv(gym.Env):
         k >= 0: τ_P is k times the shown target's width instead of `tau_p` (k = 1.5 gives
         the thesis's 0.15 m for its 10 cm targets), so that being near a 2 cm target pays
         as little as being equally far, in widths, from a 20 cm one; 0: `tau_p`.
+    hit_bonus : float, default 0
+        b >= 0: a hit pays :math:`\rho_P = 1 + b` instead of 1, so that entering a small
+        target pays more than hovering next to it (where :math:`\rho_P` is nearly 1 too).
     omega_p, omega_f : float, default 100 and 0.01
         Weights ω_P and ω_F (>= 0), thesis §4.4.3.
     dt : float, default 0.05
@@ -278,6 +281,9 @@ class PointingEnv(gym.Env):
         B above; 0 keeps the thesis's per-step pointing term.
     shaping_gamma : float, default 0.99
         γ of the shaping, which should be the learner's discount.
+    observe_width : bool, default False
+        Append the shown target's width (m, 0 while resting) to the observation, so that a
+        policy trained over target sizes can tell a 2 cm target from a 20 cm one.
     render_mode : {None, "rgb_array"}
         ``"rgb_array"``: :meth:`render` returns a matplotlib 3-D view of arm and targets
         (:func:`rl.record_episode` writes an episode to GIF or MP4).

@@ -106,6 +106,27 @@ def test_human_model_defaults_and_overrides():
         PointingEnv(hit_speed=0.0)
     with pytest.raises(ValueError, match="control_cost"):
         PointingEnv(control_cost=-1.0)
+    with pytest.raises(ValueError, match="hit_bonus"):
+        PointingEnv(hit_bonus=-0.5)
+    with pytest.raises(ValueError, match="observe_width"):
+        PointingEnv(observe_width="yes")
+
+
+def test_observe_width_shows_the_shown_targets_width_and_zero_at_rest():
+    widths = np.array([0.02, 0.07, 0.15])
+    layout = {"positions": [[0.4, 0.0, 0.0], [0.4, 0.1, 0.0], [0.4, 0.0, 0.1]], "widths": widths,
+              "order": [0, 1, 2]}  # fmt: skip
+    schedule = {"switch_time": 0.5, "pointing": [1.5], "rests": [1.0]}
+    env = PointingEnv(observe_width=True)
+    assert env.observation_space.shape == (31,)
+    obs, _ = env.reset(seed=0, options={"targets": layout, "schedule": schedule})
+    seen = [obs[-1]]
+    for _ in range(49):
+        obs, *_ = env.step(np.zeros(4, dtype=np.float32))
+        seen.append(obs[-1])
+    # 10 steps of 0.05 s per target, then the rest; observations show the next step's target.
+    expected = np.r_[np.repeat(widths, 10), np.zeros(20)].astype(np.float32)
+    np.testing.assert_array_equal(np.array(seen[:50]), expected[:50])
 
 
 def test_costs_in_the_reward_are_recomputed_from_info():

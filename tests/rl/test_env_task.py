@@ -163,6 +163,7 @@ REWARD_SETTINGS = {
     "radius": 0.05,
     "tau_p": 0.15,
     "tau_p_per_width": 0.0,
+    "hit_bonus": 0.0,
     "omega_p": 100.0,
     "omega_f": 0.01,
     "control_cost": 0.0,
@@ -213,6 +214,21 @@ def test_tau_p_per_width_scales_the_nearness_term_with_the_target():
             tau_p_per_width=k,
         )  # fmt: skip
         np.testing.assert_allclose(rho_p, [math.exp(-((0.1 / tau) ** 2)), 1.0], rtol=1e-15)
+
+
+def test_hit_bonus_pays_only_inside_the_target():
+    # A fingertip 3 cm from the centre of a 2 cm target (outside) and one 5 mm from it (inside).
+    fingertip = np.array([[0.03, 0.0, 0.0], [0.0, 0.005, 0.0]])
+    target, resting = np.zeros((2, 3)), np.zeros(2, dtype=bool)
+    torque, load, active, tmax = np.zeros((2, 3)), np.zeros((2, 6)), np.zeros((2, 6)), np.ones(2)
+    for bonus in (0.0, 0.5, 2.0):
+        _, reward, rho_p, *_ = _reward(
+            fingertip, torque, load, active, tmax, target, resting, K.EFFORT_3CCR, 0.1,
+            radius=0.01, hit_bonus=bonus,
+        )  # fmt: skip
+        np.testing.assert_allclose(rho_p, [math.exp(-((0.03 / 0.15) ** 2)), 1.0 + bonus])
+        # rho = 0.01 (100 rho_P + 0.01 rho_F), rho_F = 1 at zero effort
+        np.testing.assert_allclose(reward, rho_p + 1e-4, rtol=1e-14)
 
 
 def test_reward_kernel_matches_the_thesis_formulas():
