@@ -432,6 +432,8 @@ def load_weights(network: ActorCritic, path: str | os.PathLike[str]) -> None:
         gives both.
     """
     path = Path(path)
+    if not path.exists():
+        raise ValueError(f"no such policy file: {path}")
     if not path.is_file():
         raise ValueError(f"{path} is not a policy file (a policy.pt of rl.train or Policy.save)")
     source = load_policy(path).network
