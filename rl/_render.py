@@ -107,6 +107,23 @@ class Renderer:
         self.figure.clear()
 
 
+def ready_renderer(render_mode: str | None, core, renderer: Renderer | None) -> Renderer | None:
+    """The renderer to draw `core`'s frames with, made at the first call; None without a mode.
+
+    Shared by :meth:`rl.PointingEnv.render` and the batched environment's: without a render
+    mode it warns (Gymnasium's convention) and returns None; before the first reset it raises
+    :class:`gymnasium.error.ResetNeeded`.
+    """
+    import gymnasium as gym
+
+    if render_mode is None:
+        gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+        return None
+    if core.arms[0] is None:
+        raise gym.error.ResetNeeded("call reset() before render()")
+    return Renderer() if renderer is None else renderer
+
+
 def write_video(frames, path, fps: float = 10.0) -> Path:
     """Write RGB frames to an animated GIF (Pillow) or an MP4 (ffmpeg), atomically.
 

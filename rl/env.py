@@ -10,6 +10,7 @@ from gymnasium import spaces
 
 import threecc
 from rl._core import PointingCore
+from rl._render import ready_renderer
 
 ACTION_SIZE = 4
 
@@ -453,15 +454,9 @@ class PointingEnv(gym.Env):
         current one (red, green on a hit), titled with the time and the largest M_F.
         Without a render mode it warns and returns None.
         """
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
-            return None
-        if self._core.arms[0] is None:
-            raise gym.error.ResetNeeded("call reset() before render()")
+        self._renderer = ready_renderer(self.render_mode, self._core, self._renderer)
         if self._renderer is None:
-            from rl._render import Renderer
-
-            self._renderer = Renderer()
+            return None
         return self._renderer.draw(self._core, 0)
 
     def close(self):

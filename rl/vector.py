@@ -14,6 +14,7 @@ from gymnasium.vector.utils import batch_space
 
 import threecc
 from rl._core import PointingCore
+from rl._render import ready_renderer
 from rl.env import ACTION_SIZE, check_action
 
 AUTORESET_MODES = (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP)
@@ -319,15 +320,9 @@ class PointingVectorEnv(gym.vector.VectorEnv):
 
     def render(self):
         """A tuple of every environment's frame (see :meth:`rl.PointingEnv.render`)."""
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
-            return None
-        if self._core.arms[0] is None:
-            raise gym.error.ResetNeeded("call reset() before render()")
+        self._renderer = ready_renderer(self.render_mode, self._core, self._renderer)
         if self._renderer is None:
-            from rl._render import Renderer
-
-            self._renderer = Renderer()
+            return None
         return tuple(self._renderer.draw(self._core, i) for i in range(self.num_envs))
 
     def close_extras(self, **kwargs):
