@@ -286,7 +286,7 @@ def test_a_policy_file_that_does_not_fit_is_refused(straight_run, tmp_path, caps
         PPO(None, dataclasses.replace(SETTINGS, init_policy=str(tmp_path / "clip.pt")))
     with pytest.raises(ValueError, match="is not a policy file"):
         PPO(None, dataclasses.replace(SETTINGS, init_policy=str(straight_run)))
-    with pytest.raises(ValueError, match="no such policy file: .*missing.pt"):
+    with pytest.raises(ValueError, match=r"no such policy file: .*missing\.pt"):
         PPO(None, dataclasses.replace(SETTINGS, init_policy=str(tmp_path / "missing.pt")))
     args = [*CLI, "--run-dir", str(tmp_path / "run"), "--init-policy", str(tmp_path / "small.pt")]
     assert main(args) == 2
