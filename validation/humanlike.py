@@ -197,6 +197,17 @@ class Source:
         return [(m, move) for m in self.motions for move in K.measure_movements(m, find(m))]
 
 
+def goal_met(x: float, low: float, high: float) -> bool:
+    """Whether `x` lies in ``[low, high]``, to the rounding of sample-time differences.
+
+    Durations are differences of sample times, and eight steps of ``numpy.arange(0, 300,
+    0.05)`` can differ by ``0.39999999999997726``: a bound met but for a relative 1e-9 is met.
+    NaN meets nothing.
+    """
+    slack = 1e-9 * max(1.0, abs(low), abs(high))
+    return bool(np.isfinite(x) and low - slack <= x <= high + slack)
+
+
 @dataclass(frozen=True)
 class HumanLike:
     """Everything ``python -m validation humanlike`` measures (see the module docstring).
@@ -258,9 +269,6 @@ class HumanLike:
                 }
             )
 
-        def within(x, low, high):
-            return bool(np.isfinite(x) and low <= x <= high)
-
         peak = p["onset_peak_speed_m_s"]
         add(
             "hit rate (protocol, switch 1.3 s)",
@@ -277,7 +285,7 @@ class HumanLike:
             p["onset_duration_s"],
             mt,
             "0.4-1.0",
-            within(mt, 0.4, 1.0),
+            goal_met(mt, 0.4, 1.0),
         )
         add(
             "movement time, onset to stop (both)", "s", p["onset_duration_s"], a["onset_duration_s"]
@@ -296,7 +304,7 @@ class HumanLike:
                 peak,
                 v,
                 f"{0.5 * peak:.2f}-{2 * peak:.2f} (0.5-2x person)",
-                within(v, 0.5 * peak, 2 * peak),
+                goal_met(v, 0.5 * peak, 2 * peak),
             )
         add(
             "peak / mean speed (minimum jerk 1.875)",
@@ -344,7 +352,7 @@ class HumanLike:
             person_torque.median,
             avg.median,
             f"{low:.1f}-{high:.1f} (0.8-1.25x person)",
-            within(avg.median, low, high),
+            goal_met(avg.median, low, high),
         )
         add(
             "matching task, average man: torque rate median",

@@ -78,6 +78,17 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, extra, message):
     assert not out.exists()  # nothing written
 
 
+def test_a_goal_met_but_for_the_rounding_of_sample_times_is_met():
+    from validation.humanlike import goal_met
+
+    t = np.arange(0.0, 300.0, 0.05)  # sample times of an episode
+    eight_steps = t[8:] - t[:-8]  # 0.4 s each, less a rounding for about a third of them
+    assert eight_steps.min() < 0.4
+    assert all(goal_met(x, 0.4, 1.0) for x in eight_steps) and goal_met(1.0000000001, 0.4, 1.0)
+    assert not goal_met(0.3999, 0.4, 1.0) and not goal_met(1.001, 0.4, 1.0)
+    assert not goal_met(float("nan"), 0.4, 1.0)
+
+
 def test_fitts_study_needs_two_conditions():
     with pytest.raises(ValueError, match="two"):
         fitts_study(lambda obs: np.zeros((len(obs), 4)), [], conditions=[(0.3, 0.1)])
