@@ -1,38 +1,22 @@
 """Proximal policy optimisation (PPO) [1]_ for continuous actions, small enough to read in one go.
 
-The module reads top to bottom like CleanRL's ``ppo_continuous_action.py``: settings,
-environments, rollout, advantages (an explicit reverse loop of generalised advantage estimation
-[2]_), update (shuffled minibatches, clipped surrogate, optionally clipped value loss, entropy
-bonus, gradient clipping, early stop on KL) and the training loop. The networks and the
-deployable policy are in :mod:`rl.policy`; run folders, checkpoint files and the command line in
-:mod:`rl.train`. The implementation details follow [3]_. Where CleanRL is wrong or awkward this
-does better:
-
-- **Time-limit truncation is not termination** [4]_. When an episode is cut by its time limit the
-  value of its final observation is bootstrapped into the advantage; only a true termination
-  stops it.
-- **Observation-normalisation statistics are part of the network** (buffers of
-  :class:`rl.policy.ActorCritic`), so they are saved with the weights and :func:`rl.load_policy`
-  applies them.
-- **Every stage is a function a test can call** (:func:`collect_rollout`, :func:`compute_gae`,
-  :func:`ppo_update`), and a :class:`PPO`'s attributes are all of its state, so that
-  :func:`rl.train.state_dict` can save it, environments included, as tensors and plain values
-  (:mod:`rl.snapshot`) from which a resumed run continues bit for bit.
-
-The batched environment is a :class:`gymnasium.vector.VectorEnv` (or anything with its
-interface) in ``SAME_STEP`` autoreset mode: the final observation of an episode arrives in
-``infos["final_obs"]`` and the returned observation is already the next episode's first.
+It reads top to bottom like CleanRL's ``ppo_continuous_action.py`` (settings, environments,
+rollout, generalised advantage estimation [2]_, update, loop; the details of [3]_) and does
+better in three ways: an episode cut by its time limit is bootstrapped from the value of its
+final observation [4]_, which a ``SAME_STEP`` vector environment passes in
+``infos["final_obs"]``; the observation normalisation is part of the network
+(:class:`rl.policy.ActorCritic`), so it is saved with the weights; and each stage is a function
+a test can call. A :class:`PPO`'s attributes are all its state: :mod:`rl.train` checkpoints them
+and resumes bit for bit.
 
 References
 ----------
-.. [1] J. Schulman, F. Wolski, P. Dhariwal, A. Radford, O. Klimov, "Proximal policy optimization
-   algorithms", arXiv:1707.06347, 2017.
-.. [2] J. Schulman, P. Moritz, S. Levine, M. Jordan, P. Abbeel, "High-dimensional continuous control
-   using generalized advantage estimation", ICLR 2016, arXiv:1506.02438.
-.. [3] S. Huang, R. F. J. Dossa, A. Raffin, A. Kanervisto, W. Wang, "The 37 implementation details
-   of proximal policy optimization", ICLR blog track, 2022.
-.. [4] F. Pardo, A. Tavakoli, V. Levdik, P. Kormushev, "Time limits in reinforcement learning",
-   ICML 2018, arXiv:1712.00378.
+.. [1] J. Schulman et al., "Proximal policy optimization algorithms", arXiv:1707.06347, 2017.
+.. [2] J. Schulman et al., "High-dimensional continuous control using generalized advantage
+   estimation", ICLR 2016, arXiv:1506.02438.
+.. [3] S. Huang et al., "The 37 implementation details of proximal policy optimization", ICLR
+   blog track, 2022.
+.. [4] F. Pardo et al., "Time limits in reinforcement learning", ICML 2018, arXiv:1712.00378.
 """
 
 from __future__ import annotations
@@ -44,7 +28,6 @@ import math
 import os
 import time
 import typing
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -71,17 +54,14 @@ __all__ = [
 ]
 
 
-# ----------------------------------------------------------------------------------------------
-# Settings
-# ----------------------------------------------------------------------------------------------
+# --- Settings ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PPOSettings:
     """Everything that defines a PPO training run; each field's docstring is its ``--help`` text.
 
-    ``PPOSettings()`` are the defaults chosen for learning the pointing task within minutes on two
-    CPU cores (:ref:`ppo-defaults` says how, and why they differ from the thesis's);
-    ``PPOSettings.preset("thesis")`` are the thesis's settings (see :data:`PRESETS`). Invalid
-    values raise :class:`ValueError` naming the field.
+    The defaults learn the pointing task within minutes on two CPU cores (:ref:`ppo-defaults`);
+    ``PPOSettings.preset("thesis")`` are the thesis's (:data:`PRESETS`). Invalid values raise
+    :class:`ValueError` naming the field.
     """
 
     env_id: str = "rl/MidAirPointing-v0"
@@ -91,8 +71,7 @@ class PPOSettings:
     num_envs: int = 128
     """Number of environments stepped together (the batch of the vector environment)."""
     seed: int = 0
-    """Seed of everything random: environments (seed, seed+1, ...), network initialisation,
-    action sampling and minibatch shuffling."""
+    """Seed of all randomness: environments (seed, seed+1, ...), weights, actions, shuffling."""
     total_steps: int = 10_000_000
     """Environment steps (transitions, all environments together) to train for."""
     num_steps: int = 64
@@ -114,8 +93,7 @@ class PPOSettings:
     clip_coef: float = 0.2
     """Clipping range epsilon of the probability ratio in the surrogate objective."""
     clip_vloss: bool = False
-    """Clip the value loss around the rollout's values (with clip_coef), as in the PPO paper's
-    code and ML-Agents."""
+    """Clip the value loss around the rollout's values (with clip_coef), as ML-Agents does."""
     vf_coef: float = 0.5
     """Weight of the value loss in the total loss."""
     ent_coef: float = 1e-3
@@ -127,9 +105,8 @@ class PPOSettings:
     init_action_std: float = 0.05
     """Initial standard deviation of the Gaussian policy, in action units."""
     init_policy: str | None = None
-    """Warm start: a policy.pt (of rl.train or Policy.save) whose actor, critic and observation
-    normalisation the run starts from (its action std replaces init_action_std); the optimiser,
-    return normalisation, schedules and random streams start fresh."""
+    """Warm start from a policy.pt: its actor, critic, observation normalisation and action std
+    (the optimiser, return normalisation, schedules and random streams start fresh)."""
     hidden_units: int = 128
     """Units in each of the two hidden SiLU layers of the policy and of the value network."""
     normalize_obs: bool = True
@@ -137,14 +114,11 @@ class PPOSettings:
     obs_clip: float = 10.0
     """Clip normalised observations to [-obs_clip, obs_clip]."""
     normalize_reward: bool = True
-    """Divide rewards by the running standard deviation of the discounted return (the policy is
-    unchanged; the value network then learns returns of order one)."""
+    """Divide rewards by the running standard deviation of the discounted return."""
     info_keys: tuple[str, ...] = ("distance", "hit")
     """Numeric entries of the step infos whose means over each rollout are logged (if present)."""
     torch_threads: int = 1
-    """PyTorch threads for the update (torch.set_num_threads; rollouts always use one, the fastest
-    for a few observations). On an idle 2-core machine 2 makes the update about 1.4x faster, but
-    when another process holds a core it makes it several times slower."""
+    """PyTorch threads for the update (rollouts use one); more help only on an idle machine."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "env_kwargs", dict(self.env_kwargs))
@@ -152,15 +126,14 @@ class PPOSettings:
         if isinstance(self.init_policy, os.PathLike):
             object.__setattr__(self, "init_policy", os.fspath(self.init_policy))
         for name, hint in typing.get_type_hints(type(self)).items():
-            value = getattr(self, name)
-            if hint in _KINDS:
-                ok, allowed, convert = _KINDS[hint]
+            if hint in _TYPES:
+                value, (ok, allowed, convert) = getattr(self, name), _TYPES[hint]
                 _check(ok(value), name, allowed, value)
                 if value is not None:  # as the type, e.g. a NumPy integer as an int
-                    value = convert(value)
-                    object.__setattr__(self, name, value)
-            if name in _RULES:
-                _check(_RULES[name][0](value), name, _RULES[name][1], value)
+                    object.__setattr__(self, name, convert(value))
+        for names, ok, allowed in _RULES:
+            for name in names.split():
+                _check(ok(getattr(self, name)), name, allowed, getattr(self, name))
         n, mb, batch = self.batch_size, self.minibatch_size, "num_envs * num_steps"
         _check(self.total_steps >= n, "total_steps", f"at least {batch} = {n}", self.total_steps)
         _check(1 <= mb <= n and n % mb == 0, "minibatch_size", f"a divisor of {batch} = {n}", mb)
@@ -179,13 +152,7 @@ class PPOSettings:
 
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> PPOSettings:
-        """The named settings of :data:`PRESETS`, with ``overrides`` replacing some fields.
-
-        Raises
-        ------
-        ValueError
-            If ``name`` is not a preset or an override is invalid.
-        """
+        """The settings :data:`PRESETS` names, with ``overrides``; ValueError for a bad name."""
         if name not in PRESETS:
             raise ValueError(f"preset must be one of {', '.join(PRESETS)}, got {name!r}")
         return cls(**{**PRESETS[name], **overrides})
@@ -200,54 +167,40 @@ def _check(ok: bool, name: str, allowed: str, value: Any) -> None:
         raise ValueError(f"{name} must be {allowed}, got {value!r}")
 
 
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+def _number(v: Any) -> bool:
+    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
 
 
-def _is_json_object(value: dict[str, Any]) -> bool:
+def _json_object(v: dict[str, Any]) -> bool:
     try:
-        json.dumps(value)
+        json.dumps(v)
     except (TypeError, ValueError):
         return False
-    return all(isinstance(k, str) for k in value)
+    return all(isinstance(k, str) for k in v)
 
 
-def _positive(value: float | None) -> bool:
-    return value is not None and 0 < value < math.inf
-
-
-#: Type hint -> (test, what is allowed, conversion): the type checks of the fields.
-_KINDS: dict[Any, tuple[Callable[[Any], bool], str, Callable[[Any], Any]]] = {
+#: Type hint -> (test, what is allowed, conversion) of the fields with that hint.
+_TYPES: dict[Any, tuple[Any, str, type]] = {
     bool: (lambda v: isinstance(v, bool), "true or false", bool),
-    int: (lambda v: _is_number(v) and not isinstance(v, float | np.floating), "an integer", int),
-    float: (_is_number, "a number", float),
-    float | None: (lambda v: v is None or _is_number(v), "a number or none", float),
+    int: (lambda v: _number(v) and not isinstance(v, float | np.floating), "an integer", int),
+    float: (_number, "a number", float),
+    float | None: (lambda v: v is None or _number(v), "a number or none", float),
     str: (lambda v: isinstance(v, str), "a string", str),
     str | None: (lambda v: v is None or isinstance(v, str), "a path or none", str),
 }
-
-#: Field -> (test, what is allowed): the values a field accepts (after its type check).
-_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
-    "num_envs": (lambda v: v >= 1, "at least 1"),
-    "seed": (lambda v: v >= 0, "a non-negative integer"),
-    "num_steps": (lambda v: v >= 1, "at least 1"),
-    "learning_rate": (_positive, "positive"),
-    "gamma": (lambda v: 0 < v <= 1, "in (0, 1]"),
-    "gae_lambda": (lambda v: 0 <= v <= 1, "in [0, 1]"),
-    "update_epochs": (lambda v: v >= 1, "at least 1"),
-    "clip_coef": (_positive, "positive"),
-    "vf_coef": (lambda v: 0 <= v < math.inf, "non-negative"),
-    "ent_coef": (lambda v: 0 <= v < math.inf, "non-negative"),
-    "max_grad_norm": (lambda v: v is None or _positive(v), "positive or none"),
-    "target_kl": (lambda v: v is None or _positive(v), "positive or none"),
-    "init_action_std": (_positive, "positive"),
-    "hidden_units": (lambda v: v >= 1, "at least 1"),
-    "obs_clip": (lambda v: 0 < v <= math.inf, "positive"),
-    "torch_threads": (lambda v: v >= 1, "at least 1"),
-    "info_keys": (lambda v: all(isinstance(k, str) for k in v), "a list of strings"),
-    "env_kwargs": (_is_json_object, "JSON-serialisable, with string keys"),
-}
-
+#: (fields, test, what is allowed): the values the fields accept, after their type check.
+_RULES = [
+    ("num_envs num_steps update_epochs hidden_units torch_threads", lambda v: v > 0, "at least 1"),
+    ("seed", lambda v: v >= 0, "a non-negative integer"),
+    ("learning_rate clip_coef init_action_std", lambda v: 0 < v < math.inf, "positive"),
+    ("gamma", lambda v: 0 < v <= 1, "in (0, 1]"),
+    ("gae_lambda", lambda v: 0 <= v <= 1, "in [0, 1]"),
+    ("vf_coef ent_coef", lambda v: 0 <= v < math.inf, "non-negative"),
+    ("max_grad_norm target_kl", lambda v: v is None or 0 < v < math.inf, "positive or none"),
+    ("obs_clip", lambda v: 0 < v <= math.inf, "positive"),
+    ("info_keys", lambda v: all(isinstance(k, str) for k in v), "a list of strings"),
+    ("env_kwargs", _json_object, "JSON-serialisable, with string keys"),
+]
 
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
@@ -257,8 +210,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     # gamma 0.995, 3 epochs, 1e6 steps and normalised observations (ML-Agents clips them to +-5).
     # ML-Agents' buffer is our num_envs * num_steps; its batch our minibatch_size.
     "thesis": {
-        # The thesis's task too: its simulated user (rl.PointingEnv's model="thesis"). An
-        # --env-kwargs given with the preset replaces this whole dictionary.
+        # The thesis's simulated user too; an --env-kwargs given with the preset replaces it.
         "env_kwargs": {"model": "thesis"},
         "num_envs": 16,
         "num_steps": 1265,
@@ -283,20 +235,10 @@ PRESETS: dict[str, dict[str, Any]] = {
 """Named settings: ``"default"`` (the defaults of :class:`PPOSettings`) and ``"thesis"``."""
 
 
-# ----------------------------------------------------------------------------------------------
-# Environments
-# ----------------------------------------------------------------------------------------------
+# --- Environments -----------------------------------------------------------------------------
 def make_envs(settings: PPOSettings) -> gym.vector.VectorEnv:
-    """Create the batched environment of ``settings``.
-
-    The id's registered vector entry point, called with ``num_envs`` and ``env_kwargs`` (for the
-    pointing task :class:`rl.PointingVectorEnv`, every arm stepped in one batch); for an id
-    without one, :class:`gymnasium.vector.SyncVectorEnv` in ``SAME_STEP`` autoreset mode.
-
-    Raises
-    ------
-    gymnasium.error.Error
-        If the id is unknown.
+    """The batched environment of ``settings``: its id's vector entry point (for the pointing
+    task :class:`rl.PointingVectorEnv`), else a ``SAME_STEP`` ``gymnasium.vector.SyncVectorEnv``.
     """
     import rl  # noqa: F401  (registers the pointing environment)
 
@@ -310,32 +252,7 @@ def make_envs(settings: PPOSettings) -> gym.vector.VectorEnv:
     )
 
 
-def _check_envs(envs: Any, num_envs: int) -> tuple[gym.spaces.Box, gym.spaces.Box]:
-    obs_space, act_space = envs.single_observation_space, envs.single_action_space
-    if envs.num_envs != num_envs:
-        raise ValueError(
-            f"envs has {envs.num_envs} environments but settings.num_envs is {num_envs}"
-        )
-    if not (isinstance(obs_space, gym.spaces.Box) and len(obs_space.shape) == 1):
-        raise ValueError(f"the observation space must be a 1-D Box, got {obs_space}")
-    if not (isinstance(act_space, gym.spaces.Box) and len(act_space.shape) == 1):
-        raise ValueError(f"the action space must be a 1-D Box, got {act_space}")
-    if not (np.all(np.isfinite(act_space.low)) and np.all(np.isfinite(act_space.high))):
-        raise ValueError(f"the action space must have finite bounds, got {act_space}")
-    # Gymnasium's convention: a vector environment that does not say is NEXT_STEP.
-    mode = AutoresetMode(getattr(envs, "metadata", {}).get("autoreset_mode", "NextStep"))
-    if mode != AutoresetMode.SAME_STEP:
-        raise ValueError(
-            f"envs uses autoreset_mode {mode.name}; PPO needs SAME_STEP (the final observation "
-            "in infos['final_obs']), e.g. gymnasium.make_vec(..., vector_kwargs="
-            '{"autoreset_mode": "SameStep"})'
-        )
-    return obs_space, act_space
-
-
-# ----------------------------------------------------------------------------------------------
-# Rollout
-# ----------------------------------------------------------------------------------------------
+# --- Rollout ----------------------------------------------------------------------------------
 @dataclass
 class _Carry:
     """What a rollout leaves to the next: last observations and per-environment accumulators."""
@@ -351,10 +268,9 @@ class Rollout:
     """Transitions of one rollout, arrays shaped ``(T, N, ...)`` (steps, environments).
 
     ``obs`` are the normalised network inputs; ``actions`` the unclipped samples (what the
-    log-probabilities are of); ``rewards`` the rewards used for learning (divided by the return
-    scale when rewards are normalised) and ``raw_rewards`` those of the environment.
-    ``next_values[t]`` is the value of the state after step ``t``: of the final observation
-    where an episode ended (used only if it was truncated), else of the next step's observation.
+    log-probabilities are of); ``rewards`` those learnt from (divided by the return scale when
+    rewards are normalised), ``raw_rewards`` the environment's. ``next_values[t]`` is the value
+    of the state after step ``t``: of the final observation where an episode was truncated.
     """
 
     obs: torch.Tensor
@@ -386,13 +302,12 @@ def collect_rollout(
 ) -> Rollout:
     """Run the stochastic policy for ``num_steps`` steps of every environment.
 
-    Actions are sampled unclipped from the Gaussian (the buffer keeps them, so log-probabilities
-    stay right) and clipped to the action space only when sent to the environment. The
-    observation statistics are updated with each observation before it is normalised (if
-    ``update_obs_stats``); with ``return_rms`` rewards are divided by the running standard
-    deviation of the discounted return (discount ``gamma``). ``carry`` (the last observations
-    of the already reset ``envs`` and the episode accumulators) is updated in place; ``generator``
-    draws the action noise; ``info_keys`` are numeric step-info entries to average (NaN ignored).
+    Actions are sampled unclipped (the buffer keeps them, so log-probabilities stay right) and
+    clipped only when sent to the environment. Each observation updates the statistics (if
+    ``update_obs_stats``) before it is normalised; with ``return_rms`` rewards are divided by the
+    running standard deviation of the discounted return. ``carry`` (last observations of the
+    reset ``envs``, episode accumulators) is updated in place; ``generator`` draws the action
+    noise; ``info_keys`` are numeric step-info entries to average (NaN ignored).
     """
     n_envs, obs_size = carry.obs.shape
     shape = (num_steps, n_envs)
@@ -401,9 +316,8 @@ def collect_rollout(
     logp_buf = torch.empty(shape)
     values, final_values = np.empty(shape), np.zeros(shape)
     rewards, raw_rewards = np.zeros(shape), np.zeros(shape)
-    terminated, done, bootstrap = (np.zeros(shape, dtype=bool) for _ in range(3))
-    episode_returns: list[float] = []
-    episode_lengths: list[int] = []
+    terminated, done, truncated = (np.zeros(shape, dtype=bool) for _ in range(3))
+    episode_returns, episode_lengths = [], []
     info_sums, info_counts = dict.fromkeys(info_keys, 0.0), dict.fromkeys(info_keys, 0)
     low, high = network.action_low.numpy(), network.action_high.numpy()
     std = network.log_std.exp()
@@ -442,22 +356,19 @@ def collect_rollout(
                 info_sums[key] += float(v[mask].sum())
                 info_counts[key] += int(mask.sum())
 
-        # Truncated episodes are bootstrapped from the value of their final observation (Pardo
-        # et al. 2018, in the module's references), which SAME_STEP passes in infos.
-        cut = ended & ~term
-        if cut.any():
+        # A truncated episode is bootstrapped from the value of its final observation (Pardo et
+        # al. 2018), which SAME_STEP passes in infos; normalised with this step's statistics.
+        truncated[t] = ended & ~term
+        if truncated[t].any():
             if "final_obs" not in infos:
                 raise ValueError("the environment truncated without infos['final_obs']")
-            rows = np.flatnonzero(cut)
+            rows = np.flatnonzero(truncated[t])
             final = np.stack([np.asarray(infos["final_obs"][i], dtype=np.float64) for i in rows])
             final_values[t, rows] = network.value(network.normalize(final)).numpy()
-            bootstrap[t, rows] = True
         carry.obs = np.asarray(next_obs)
 
-    next_values = np.empty_like(values)
-    next_values[:-1] = values[1:]
-    next_values[-1] = network.value(network.normalize(carry.obs)).numpy()
-    next_values[bootstrap] = final_values[bootstrap]
+    last_values = network.value(network.normalize(carry.obs)).numpy()[None]
+    next_values = np.where(truncated, final_values, np.concatenate([values[1:], last_values]))
     return Rollout(
         obs=obs_buf,
         actions=act_buf,
@@ -476,9 +387,7 @@ def collect_rollout(
     )
 
 
-# ----------------------------------------------------------------------------------------------
-# Advantages
-# ----------------------------------------------------------------------------------------------
+# --- Advantages -------------------------------------------------------------------------------
 def compute_gae(
     rewards: ArrayLike,
     values: ArrayLike,
@@ -492,17 +401,16 @@ def compute_gae(
 
     With ``delta_t = r_t + gamma * (1 - terminated_t) * next_values_t - values_t`` the advantage
     is ``A_t = delta_t + gamma * lambda * (1 - done_t) * A_{t+1}`` (``A_T = 0``) and the return
-    target ``A_t + values_t``. A truncated step (``done`` but not ``terminated``) keeps the value of
+    target ``A_t + values_t``: a truncated step (``done``, not ``terminated``) keeps the value of
     its final state in ``delta`` but stops the recursion; a terminated step drops both.
 
     Parameters
     ----------
     rewards, values, next_values : array_like, shape (T,) or (T, N)
-        Rewards, values of the states, and values of the states after each step (for a step that
-        ended an episode: of that episode's final state).
+        Rewards, values of the states, and of the states after each step (for a truncated
+        step: of its episode's final state).
     terminated, done : array_like of bool, shape like ``rewards``
-        The episode reached a terminal state (its future value is zero) / ended by termination
-        or truncation at this step.
+        The episode reached a terminal state / ended (terminated or truncated) at this step.
     gamma, gae_lambda : float
 
     Returns
@@ -540,9 +448,7 @@ def explained_variance(predicted: ArrayLike, target: ArrayLike) -> float:
     return float(1.0 - np.var(y - np.asarray(predicted, dtype=np.float64)) / var_y)
 
 
-# ----------------------------------------------------------------------------------------------
-# Update
-# ----------------------------------------------------------------------------------------------
+# --- Update -----------------------------------------------------------------------------------
 def ppo_update(
     network: ActorCritic,
     optimizer: torch.optim.Optimizer,
@@ -553,29 +459,26 @@ def ppo_update(
     """Optimise the clipped PPO objective on one batch for ``settings.update_epochs`` epochs.
 
     Each epoch shuffles the batch (with ``rng``) into ``batch_size / minibatch_size``
-    minibatches. The loss of a minibatch is ``L_clip + vf_coef * L_value - ent_coef * H``, with
-    the surrogate ``L_clip = mean(max(-A * rho, -A * clip(rho, 1 - eps, 1 + eps)))``, ``rho`` the
-    probability ratio, ``L_value = mean((v - R)^2) / 2`` (or its clipped variant) and ``H`` the
-    entropy; gradients are clipped to ``max_grad_norm``. With ``target_kl``, the update stops
-    before the first gradient step whose minibatch KL estimate exceeds it.
+    minibatches, each a gradient step (clipped to ``max_grad_norm``) on ``L_clip + vf_coef *
+    L_value - ent_coef * H``: the surrogate ``mean(max(-A rho, -A clip(rho, 1 - eps, 1 + eps)))``
+    of the probability ratio ``rho``, ``mean((v - R)^2) / 2`` (or its clipped variant) and the
+    entropy. With ``target_kl``, the update stops before the first step whose minibatch KL
+    estimate exceeds it.
 
     Parameters
     ----------
     network, optimizer : ActorCritic, torch.optim.Optimizer
-        The network and an optimiser over its parameters.
     batch : dict of torch.Tensor
         ``obs`` (B, obs_size) normalised, ``actions`` (B, action_size), ``log_probs``,
         ``advantages``, ``returns`` and ``values`` (B,).
     settings, rng : PPOSettings, numpy.random.Generator
-        The hyperparameters and the source of the shuffling.
 
     Returns
     -------
     dict
-        ``approx_kl`` (KL estimate of the updated against the rollout policy over the whole
-        batch, Schulman's k3 estimator), ``clip_fraction`` (of ratios outside the clip range,
-        over all minibatches), ``policy_loss``, ``value_loss``, ``entropy`` (of the updated
-        policy, nats) and ``epochs`` (epochs started, fewer on an early stop).
+        ``approx_kl`` (k3 estimate of the updated against the rollout policy, whole batch),
+        ``clip_fraction`` (of the ratios outside the clip range), ``policy_loss``,
+        ``value_loss``, ``entropy`` (nats) and ``epochs`` (started; fewer on an early stop).
     """
     obs, actions, old_logp = batch["obs"], batch["actions"], batch["log_probs"]
     advantages, returns, old_values = batch["advantages"], batch["returns"], batch["values"]
@@ -630,18 +533,16 @@ def ppo_update(
     }
 
 
-# ----------------------------------------------------------------------------------------------
-# The PPO loop
-# ----------------------------------------------------------------------------------------------
+# --- The PPO loop -----------------------------------------------------------------------------
 class PPO:
     """Proximal policy optimisation of an :class:`~rl.policy.ActorCritic` on a batched environment.
 
     Parameters
     ----------
     envs : gymnasium.vector.VectorEnv
-        Batched environment with ``settings.num_envs`` environments in ``SAME_STEP`` autoreset
-        mode, 1-D Box observations and a 1-D Box action space with finite bounds; it is reset
-        (with ``settings.seed``) on the first update. None creates it with :func:`make_envs`.
+        ``settings.num_envs`` environments in ``SAME_STEP`` autoreset mode, with 1-D Box
+        observations and a 1-D Box action space with finite bounds; reset (with
+        ``settings.seed``) on the first update. None creates it with :func:`make_envs`.
     settings : PPOSettings, optional
         Hyperparameters (defaults: ``PPOSettings()``).
 
@@ -653,12 +554,10 @@ class PPO:
 
     Notes
     -----
-    Collection runs PyTorch on one thread and optimisation on ``settings.torch_threads``; the
-    caller's thread count is restored after each (it is process-wide, and results can differ in
-    the last bit between thread counts).
-    Independent random streams for the initial weights, the action noise and the minibatch
-    shuffling are derived from ``settings.seed`` with :class:`numpy.random.SeedSequence`; the
-    global random states of NumPy and PyTorch are neither used nor changed.
+    Weights, action noise and shuffling draw from their own streams, derived from
+    ``settings.seed`` (:class:`numpy.random.SeedSequence`); the global random states are neither
+    used nor changed. Collection runs PyTorch on one thread, the update on
+    ``settings.torch_threads`` (results can differ in the last bit between thread counts).
 
     Examples
     --------
@@ -676,7 +575,24 @@ class PPO:
     def __init__(self, envs: Any, settings: PPOSettings | None = None) -> None:
         self.settings = s = settings if settings is not None else PPOSettings()
         self.envs = envs if envs is not None else make_envs(s)
-        obs_space, act_space = _check_envs(self.envs, s.num_envs)
+        obs_space, act_space = self.envs.single_observation_space, self.envs.single_action_space
+        if self.envs.num_envs != s.num_envs:
+            raise ValueError(
+                f"envs has {self.envs.num_envs} environments but settings.num_envs is {s.num_envs}"
+            )
+        for name, space in (("observation", obs_space), ("action", act_space)):
+            if not (isinstance(space, gym.spaces.Box) and len(space.shape) == 1):
+                raise ValueError(f"the {name} space must be a 1-D Box, got {space}")
+        if not (np.all(np.isfinite(act_space.low)) and np.all(np.isfinite(act_space.high))):
+            raise ValueError(f"the action space must have finite bounds, got {act_space}")
+        # Gymnasium's convention: a vector environment that does not say is NEXT_STEP.
+        mode = AutoresetMode(getattr(self.envs, "metadata", {}).get("autoreset_mode", "NextStep"))
+        if mode != AutoresetMode.SAME_STEP:
+            raise ValueError(
+                f"envs uses autoreset_mode {mode.name}; PPO needs SAME_STEP (infos['final_obs']), "
+                "e.g. gymnasium.make_vec(..., vector_kwargs={'autoreset_mode': 'SameStep'})"
+            )
+
         init_seed, sample_seed, shuffle_seed = np.random.SeedSequence(s.seed).generate_state(3)
         with torch_threads(1):
             self.network = ActorCritic(
@@ -714,16 +630,10 @@ class PPO:
     def iterate(self) -> dict[str, float]:
         """Collect one rollout and update on it; returns the update's diagnostics.
 
-        Returns
-        -------
-        dict
-            ``update`` (1-based), ``steps`` (environment steps so far), ``return_mean`` and
-            ``length_mean`` (of the episodes that ended in this rollout; NaN if none),
-            ``episodes``, ``reward_mean`` (raw reward per step), ``approx_kl``,
-            ``clip_fraction``, ``explained_variance`` (of the rollout's values for the return
-            targets), ``entropy``, ``policy_loss``, ``value_loss``, ``action_std`` (mean),
-            ``learning_rate``, ``epochs``, ``info_<key>`` for each of ``settings.info_keys``
-            found, and ``steps_per_s``.
+        They are ``update`` (1-based), ``steps`` (so far), ``return_mean`` and ``length_mean`` (of
+        the episodes that ended; NaN if none), ``episodes``, ``reward_mean`` (raw, per step),
+        those of :func:`ppo_update`, ``explained_variance`` (of the values for the returns),
+        ``action_std`` (mean), ``learning_rate``, ``info_<key>`` and ``steps_per_s``.
         """
         if self.done:
             raise RuntimeError(f"the run is complete ({self.num_updates} updates)")
@@ -737,7 +647,7 @@ class PPO:
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         with torch_threads(1):
-            rollout = collect_rollout(
+            ro = collect_rollout(
                 self.envs,
                 self.network,
                 self.carry,
@@ -749,21 +659,15 @@ class PPO:
                 info_keys=s.info_keys,
             )
         advantages, returns = compute_gae(
-            rollout.rewards,
-            rollout.values,
-            rollout.next_values,
-            rollout.terminated,
-            rollout.done,
-            s.gamma,
-            s.gae_lambda,
+            ro.rewards, ro.values, ro.next_values, ro.terminated, ro.done, s.gamma, s.gae_lambda
         )
         batch = {
-            "obs": rollout.obs.reshape(s.batch_size, -1),
-            "actions": rollout.actions.reshape(s.batch_size, -1),
-            "log_probs": rollout.log_probs.reshape(-1),
+            "obs": ro.obs.reshape(s.batch_size, -1),
+            "actions": ro.actions.reshape(s.batch_size, -1),
+            "log_probs": ro.log_probs.reshape(-1),
             "advantages": torch.from_numpy(advantages.reshape(-1)).float(),
             "returns": torch.from_numpy(returns.reshape(-1)).float(),
-            "values": torch.from_numpy(rollout.values.reshape(-1)).float(),
+            "values": torch.from_numpy(ro.values.reshape(-1)).float(),
         }
         with torch_threads(s.torch_threads):
             stats = ppo_update(self.network, self.optimizer, batch, s, self.rng)
@@ -772,32 +676,27 @@ class PPO:
         return {
             "update": self.update_index,
             "steps": self.global_step,
-            "return_mean": _mean(rollout.episode_returns),
-            "length_mean": _mean(rollout.episode_lengths),
-            "episodes": len(rollout.episode_returns),
-            "reward_mean": float(rollout.raw_rewards.reshape(-1).sum() / s.batch_size),
+            "return_mean": float(np.mean(ro.episode_returns)) if ro.episode_returns else math.nan,
+            "length_mean": float(np.mean(ro.episode_lengths)) if ro.episode_lengths else math.nan,
+            "episodes": len(ro.episode_returns),
+            "reward_mean": float(ro.raw_rewards.reshape(-1).sum() / s.batch_size),
             "approx_kl": stats["approx_kl"],
             "clip_fraction": stats["clip_fraction"],
-            "explained_variance": explained_variance(
-                rollout.values.reshape(-1), returns.reshape(-1)
-            ),
+            "explained_variance": explained_variance(ro.values.reshape(-1), returns.reshape(-1)),
             "entropy": stats["entropy"],
             "policy_loss": stats["policy_loss"],
             "value_loss": stats["value_loss"],
             "action_std": self.network.log_std.exp().mean().item(),
             "learning_rate": lr,
             "epochs": stats["epochs"],
-            **{f"info_{k}": v for k, v in rollout.info_means.items()},
+            **{f"info_{k}": v for k, v in ro.info_means.items()},
             "steps_per_s": s.batch_size / (time.perf_counter() - tic),
         }
 
     def learn(self, callback: Any = None) -> list[dict[str, float]]:
         """Run the remaining updates; a ``callback(self, metrics)`` returning True stops early.
 
-        Returns
-        -------
-        list of dict
-            The metrics of each update run by this call (see :meth:`iterate`).
+        Returns the metrics of each update run by this call (see :meth:`iterate`).
         """
         history = []
         while not self.done:
@@ -809,7 +708,3 @@ class PPO:
     def policy(self) -> Policy:
         """A deterministic :class:`Policy` with a copy of the current network."""
         return Policy(copy.deepcopy(self.network))
-
-
-def _mean(values: list[float] | list[int]) -> float:
-    return float(np.mean(values)) if len(values) else math.nan
