@@ -240,8 +240,7 @@ def make_envs(settings: PPOSettings) -> gym.vector.VectorEnv:
     """The batched environment of ``settings``: its id's vector entry point (for the pointing
     task :class:`rl.PointingVectorEnv`), else a ``SAME_STEP`` ``gymnasium.vector.SyncVectorEnv``.
     """
-    import rl  # noqa: F401  (registers the pointing environment)
-
+    # `import rl` registers the pointing environment, and importing rl.ppo imported rl.
     spec = gym.spec(settings.env_id)
     if spec.vector_entry_point is not None:
         mode, vector_kwargs = "vector_entry_point", None

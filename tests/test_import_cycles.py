@@ -20,8 +20,6 @@ PACKAGES = ("threecc", "arm", "rl", "validation")
 #: Cycles still being taken apart on other branches of the same change (issue 13, step 4):
 #: each is allowed only with exactly these edges, and goes when its branch lands.
 PENDING = {
-    # rl/__init__.py loads the PPO lazily, rl.ppo imports rl to register the environment.
-    frozenset({("rl", "rl.ppo"), ("rl.ppo", "rl")}),
     # validation.cli builds sweep's parser; sweep imports the CLI's UsageError in a function.
     frozenset({("validation.cli", "validation.sweep"), ("validation.sweep", "validation.cli")}),
 }
