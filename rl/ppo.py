@@ -1,9 +1,9 @@
 """Proximal policy optimisation (PPO) [1]_ for continuous actions, small enough to read in one go.
 
 It reads top to bottom like CleanRL's ``ppo_continuous_action.py`` (settings, environments,
-rollout, generalised advantage estimation [2]_, update, loop; the details of [3]_) and does
-better in three ways: an episode cut by its time limit is bootstrapped from the value of its
-final observation [4]_, which a ``SAME_STEP`` vector environment passes in
+rollout, generalised advantage estimation [2]_, update, loop), with the implementation details
+of [3]_, and does better in three ways: an episode cut by its time limit is bootstrapped from
+the value of its final observation [4]_, which a ``SAME_STEP`` vector environment passes in
 ``infos["final_obs"]``; the observation normalisation is part of the network
 (:class:`rl.policy.ActorCritic`), so it is saved with the weights; and each stage is a function
 a test can call. A :class:`PPO`'s attributes are all its state: :mod:`rl.train` checkpoints them
