@@ -7,6 +7,7 @@ from rl._render import record_episode, write_video
 from rl._task import Schedule, Zone, iso_sequence, target_positions
 from rl.env import PointingEnv
 from rl.layout import Layout, read_layout
+from rl.settings import PPOSettings
 from rl.vector import MAX_EPISODE_STEPS, PointingVectorEnv, evaluation_kwargs
 from threecc import __version__ as __version__  # one distribution, one version
 
@@ -22,6 +23,7 @@ if "rl/MidAirPointing-v0" not in _gym.registry:
 __all__ = [
     "MODELS",
     "Layout",
+    "PPOSettings",
     "PointingEnv",
     "PointingVectorEnv",
     "Schedule",
@@ -35,7 +37,7 @@ __all__ = [
 ]
 
 # PPO needs PyTorch: load it on first use, so that `import rl` stays light for the environment.
-_PPO_NAMES = ("PPO", "PPOSettings", "load_policy")
+_PPO_NAMES = ("PPO", "load_policy")
 __all__ += list(_PPO_NAMES)
 
 

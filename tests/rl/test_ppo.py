@@ -504,3 +504,14 @@ def test_next_step_envs_are_refused():
     assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     with pytest.raises(ValueError, match="autoreset_mode NEXT_STEP; PPO needs SAME_STEP"):
         PPO(envs, _reach_settings())
+
+
+def test_settings_are_read_without_torch():
+    # The command line, the sweep and the run folders check settings without the learner.
+    code = (
+        "import sys, rl; rl.PPOSettings(seed=4).to_dict(); "
+        "from rl.settings import PRESETS; assert 'thesis' in PRESETS; "
+        "print('torch' in sys.modules)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "False"
