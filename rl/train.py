@@ -576,7 +576,8 @@ def _postfix(metrics: dict[str, float]) -> dict[str, str]:
 
 def _title(settings: PPOSettings) -> str:
     kwargs = ", ".join(f"{k}={v!r}" for k, v in settings.env_kwargs.items())
-    return f"{settings.env_id}({kwargs}), seed {settings.seed}"
+    # Wrapped: a generalist's options run to 300 characters, wider than the figure.
+    return textwrap.fill(f"{settings.env_id}({kwargs}), seed {settings.seed}", 140)
 
 
 # ----------------------------------------------------------------------------------------------
