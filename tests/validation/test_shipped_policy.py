@@ -11,6 +11,7 @@ import rl
 from rl import Schedule
 from validation import kinematics
 from validation.evaluate import policy_env_kwargs
+from validation.humanlike import goal_met
 from validation.metrics import summarize
 from validation.protocol import (
     GENERALIST_POLICY,
@@ -24,6 +25,8 @@ from validation.protocol import (
 #: The ranges of target sizes the shipped agent was trained over (its README's command).
 TRAINING = {"amplitude": [0.2, 0.45], "target_width": [0.03, 0.2]}
 WARMUP = SHIPPED_POLICY.with_name("pointing-3cc-r-warmup")
+#: What the shipped agent's second stage adds to the warm-up's settings (its README's command).
+SECOND_STAGE = {"within_reach": True, "change_cost": 7200, "hit_bonus": 1.0}
 #: The generalist's training draws (its README's command; docs/layouts.rst).
 GENERALIST = {
     "effort": "3cc-r",
@@ -44,7 +47,7 @@ PERSON_TORQUE_RATE = 4.25  # N·m/s, median while pointing
 @pytest.mark.parametrize(
     ("folder", "env_kwargs"),
     [
-        (SHIPPED_POLICY, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING, "change_cost": 4800}),
+        (SHIPPED_POLICY, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING, **SECOND_STAGE}),
         (WARMUP, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING}),
         (GENERALIST_POLICY, GENERALIST),
         (THESIS_POLICY, {"effort": "3cc-r", "tau_f": 0.1, "model": "thesis"}),
@@ -112,7 +115,7 @@ def test_the_shipped_policy_moves_like_a_person_where_it_was_shown_to():
     # regression bounds with a margin; the thesis's agent fails all but the hit rate and the
     # path (peak speed 8.2 m/s, torque rate 102 N·m/s, elbow 150° at rest), the warm-up agent
     # the speed (first hit 0.35 s after the switch, peak 1.34 m/s). The slowed agent misses
-    # far targets of the waist-straight zone (0.58-0.69 hit there with 5 agents).
+    # some far targets of the waist-straight zone (0.72-0.74 hit there with 10 agents).
     row = _shipped_kinematics(("shoulder-bent", "waist-straight"), 2)
     assert row["hit_fraction"] >= 0.7
     assert row["switch_duration_s"] >= 0.4
@@ -123,13 +126,12 @@ def test_the_shipped_policy_moves_like_a_person_where_it_was_shown_to():
     assert row["rest_segment_speed_m_s"] <= 0.06
 
 
-@pytest.mark.benchmark
-def test_the_shipped_policy_meets_every_goal_of_the_human_like_issue():
-    # The issue's goals in full (20 agents, four zones, protocol G1). Not met today, measured in
-    # docs/pointing_agent.rst: the hit rate (0.84-0.87 over three seeds against 0.9).
+def test_the_shipped_policy_meets_the_human_like_issues_protocol_goals():
+    # The issue's goals on the protocol in full (20 agents, four zones, G1). Two goals elsewhere
+    # are not met (docs/pointing_agent.rst): the matching task's torque rate and η.
     row = _shipped_kinematics(tuple(ZONES), 5, pointing=60.0, rest=20.0)
     assert row["hit_fraction"] >= 0.9
-    assert 0.4 <= row["switch_duration_s"] <= 1.0
+    assert goal_met(row["switch_duration_s"], 0.4, 1.0)
     assert 0.5 * PERSON_PEAK_SPEED <= row["switch_peak_speed_m_s"] <= 2 * PERSON_PEAK_SPEED
     assert row["switch_path_ratio"] <= 1.3
     assert row["rest_elbow_flexion_deg"] <= 30.0
