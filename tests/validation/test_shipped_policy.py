@@ -37,6 +37,7 @@ GENERALIST = {
     "zone_height": [-0.45, 0.3],
     "within_reach": True,
     "bodies": "male:0.5,stature=1.45-2.00,mass=40-120",
+    "hit_bonus": 3.0,
     "change_cost": 4800,
 }
 #: Jang et al.'s recorded person through validation.kinematics (docs/humanlike.rst).
