@@ -142,7 +142,7 @@ def test_the_shipped_policy_meets_the_human_like_issues_protocol_goals():
 @pytest.mark.benchmark
 def test_the_shipped_generalist_meets_every_goal_of_the_layout_issue():
     # The layout issue's goals for the generalist (validation.generalist). Not met today,
-    # measured in docs/layouts.rst: the held-out layouts' hit rate (0.57 against 0.9).
+    # measured in docs/layouts.rst: the held-out layouts' hit rate (0.81 against 0.9).
     from validation.generalist import run_generalist
     from validation.recorded import default_recording
 
