@@ -118,6 +118,8 @@ MODELS: dict[str, dict[str, float]] = {
         "selection_bonus": 0.0,
     },
 }
+#: The fields of the step's record that are arrays (the shown target), copied into `info`.
+_INFO_ARRAYS = tuple(name for name in K.INFO_FIELDS if K.STEP[name].shape)
 #: Standard normals drawn at once per environment for the motor noise (8 per control step).
 _NOISE_BLOCK = 256
 # Draws of a zone before `within_reach` gives up on a body (a fit is rarely missed twice).
@@ -348,6 +350,12 @@ class PointingCore:
             high.append(_WIDTH_HIGH)
         self.obs_low, self.obs_high = np.concatenate(low), np.concatenate(high)
         self.noisy = self.signal_noise > 0 or self.constant_noise > 0
+        # The reward's settings as the one record rl._kernels.reward reads (the names are
+        # those of the attributes above).
+        self.reward_settings = np.array(
+            tuple(getattr(self, name) for name in K.REWARD_SETTINGS.names),
+            dtype=K.REWARD_SETTINGS,
+        )
 
         n = self.n = int(num_envs)
         self.q = np.zeros((n, 4))
@@ -393,24 +401,14 @@ class PointingCore:
         self.shown = np.zeros(n, dtype=np.int64)
         self.selected = np.zeros(n, dtype=bool)
         self.potential = np.zeros(n)
-        self.shaping = np.zeros(n)
         self.resting = np.zeros(n, dtype=bool)
         self.index = np.zeros(n, dtype=np.int64)
-        # Outputs of the last step.
+        # Outputs of the last step: the observation, and per environment the target shown
+        # during the step, the reward and its terms (rl._kernels.STEP, by field name).
         self.obs = np.zeros((n, self.obs_low.size), dtype=np.float32)
-        self.reward = np.zeros(n)
-        self.rho_p = np.zeros(n)
-        self.rho_f = np.zeros(n)
-        self.cost_control = np.zeros(n)
-        self.cost_change = np.zeros(n)
-        self.effort_value = np.zeros(n)
-        self.distance = np.full(n, np.nan)
-        self.hit = np.zeros(n, dtype=bool)
+        self.outputs = np.zeros(n, dtype=K.STEP)
+        self.outputs["distance"] = np.nan
         self.done = np.zeros(n, dtype=bool)  # a schedule given in the options is over
-        self.step_target = np.zeros((n, 3))
-        self.step_radius = np.zeros(n)
-        self.step_resting = np.zeros(n, dtype=bool)
-        self.step_index = np.zeros(n, dtype=np.int64)
         # The arm of every environment (None before its first reset) and their batched
         # physics, created at the first reset.
         self.arms: list[arm_pkg.Arm | None] = [None] * n
@@ -822,42 +820,21 @@ class PointingCore:
             )
 
     def score(self) -> None:
-        """The reward and its terms, for the target shown during the step."""
-        self.step_target[:] = self.target
-        self.step_radius[:] = self.radius
-        self.step_resting[:] = self.resting
-        self.step_index[:] = self.index
-        K.effort(
-            self.effort_mode, self.torque, self.load, self._active, self.tmax, self.effort_value
-        )
+        """The reward and its terms, for the target shown during the step (in `outputs`)."""
+        out = self.outputs
+        out["target"] = self.target
+        out["radius"] = self.radius
+        out["resting"] = self.resting
+        out["target_index"] = self.index
+        K.effort(self.effort_mode, self.torque, self.load, self._active, self.tmax, out)
         K.reward(
             self.segments[:, 6:9],
             self.fingertip_before,
-            self.dt,
-            self.step_target,
-            self.step_radius,
-            self.step_resting,
-            self.effort_value,
             self.applied,
             self.previous,
-            self.tau_p,
-            self.tau_p_per_width,
-            self.hit_bonus,
-            self.tau_f,
-            self.omega_p,
-            self.omega_f,
-            self.control_cost,
-            self.change_cost,
-            self.hit_speed,
-            self.selection_bonus,
+            self.reward_settings,
             self.selected,
-            self.reward,
-            self.rho_p,
-            self.rho_f,
-            self.cost_control,
-            self.cost_change,
-            self.distance,
-            self.hit,
+            out,
         )
 
     def advance_clock(self) -> None:
@@ -877,8 +854,7 @@ class PointingCore:
                 0.01 * self.omega_p * self.selection_bonus,
                 self.shaping_gamma,
                 self.potential,
-                self.reward,
-                self.shaping,
+                self.outputs,
             )
         np.greater_equal(self.period, self.nper, out=self.done)
         self.done &= ~self.endless
@@ -892,31 +868,24 @@ class PointingCore:
 
     def info(self, i: int) -> dict:
         """The `info` of environment `i` after a step (copies)."""
-        # .item() and slices of the flat 3CC-r arrays: the cheapest way to fresh Python
-        # objects (this dict is built every step).
+        # .tolist(), .item() and slices of the flat 3CC-r arrays: the cheapest way to fresh
+        # Python objects (this dict is built every step). The record as a list is its values
+        # in field order (the info fields first: zip stops after them), its array fields as
+        # views, copied here.
+        info = dict(zip(K.INFO_FIELDS, self.outputs[i : i + 1].tolist()[0], strict=False))
+        for name in _INFO_ARRAYS:
+            info[name] = info[name].copy()
         MA, MF, MR = self._fatigue
         j = 6 * i
-        return {
-            "distance": self.distance.item(i),
-            "hit": self.hit.item(i),
-            "resting": self.step_resting.item(i),
-            "target": self.step_target[i].copy(),
-            "target_index": self.step_index.item(i),
-            "time": self.steps.item(i) * self.dt,
-            "shoulder_torque": self.torque[i].copy(),
-            "target_load": self.load[i].copy(),
-            "fatigue": threecc.State(
-                MA[j : j + 6].copy(), MF[j : j + 6].copy(), MR[j : j + 6].copy()
-            ),
-            "effort": self.effort_value.item(i),
-            "reward_pointing": self.rho_p.item(i),
-            "reward_fatigue": self.rho_f.item(i),
-            "cost_control": self.cost_control.item(i),
-            "cost_change": self.cost_change.item(i),
-            "reward_shaping": self.shaping.item(i),
-            "selected": self.selected.item(i),
-            "applied_torque": self.applied[i].copy(),
-            "fingertip": self.segments[i, 6:9].copy(),
-            "q": self.q[i].copy(),
-            "v": self.v[i].copy(),
-        }
+        info["time"] = self.steps.item(i) * self.dt
+        info["shoulder_torque"] = self.torque[i].copy()
+        info["target_load"] = self.load[i].copy()
+        info["fatigue"] = threecc.State(
+            MA[j : j + 6].copy(), MF[j : j + 6].copy(), MR[j : j + 6].copy()
+        )
+        info["selected"] = self.selected.item(i)
+        info["applied_torque"] = self.applied[i].copy()
+        info["fingertip"] = self.segments[i, 6:9].copy()
+        info["q"] = self.q[i].copy()
+        info["v"] = self.v[i].copy()
+        return info

@@ -5,7 +5,9 @@ one run the same code and the Python overhead per step does not grow with the ta
 :meth:`rl._core.PointingCore.step` calls them as named stages: :func:`activate` (action to joint
 torque), the arm physics and the 3CC-r step, :func:`reward`, :func:`locate` (the task clock) and
 :func:`observe`. Arrays are C-contiguous float64 unless noted; every kernel loops over the
-first axis.
+first axis. The reward's settings are one record (:data:`REWARD_SETTINGS`) and what a step
+yields per environment one structured array (:data:`STEP`); the kernels read and write their
+fields by name (``out[i].reward``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,47 @@ NJ = 4
 #: Bound on the presentations of one pointing period, for numbering them (a period of a day at
 #: a switch every 0.1 s has under a million).
 PRESENTATIONS_PER_PERIOD = 1 << 32
+
+#: The reward's settings, one record (a 0-d array; :class:`rl.PointingEnv` documents each): the
+#: field names are :class:`rl._core.PointingCore`'s attributes of the same meaning.
+REWARD_SETTINGS = np.dtype(
+    [
+        ("tau_p", np.float64),  # m
+        ("tau_p_per_width", np.float64),
+        ("hit_bonus", np.float64),
+        ("tau_f", np.float64),
+        ("omega_p", np.float64),
+        ("omega_f", np.float64),
+        ("control_cost", np.float64),
+        ("change_cost", np.float64),
+        ("hit_speed", np.float64),  # m/s; inf: any speed
+        ("selection_bonus", np.float64),
+        ("dt", np.float64),  # s, the control period
+    ],
+    align=True,
+)
+#: What one step yields per environment that is also an entry of the step's ``info``, under the
+#: same name: the target shown during the step (:func:`locate`; position m, index -1 while
+#: resting), the effort (:func:`effort`), the fingertip's distance to the target (m, NaN while
+#: resting), the hit, the reward's terms (:func:`reward`) and the shaping (:func:`shape`).
+_INFO_FIELDS = [
+    ("distance", np.float64),
+    ("hit", np.bool_),
+    ("resting", np.bool_),
+    ("target", np.float64, (3,)),
+    ("target_index", np.int64),
+    ("effort", np.float64),
+    ("reward_pointing", np.float64),  # ρ_P
+    ("reward_fatigue", np.float64),  # ρ_F
+    ("cost_control", np.float64),
+    ("cost_change", np.float64),
+    ("reward_shaping", np.float64),
+]
+#: The fields of :data:`STEP` that are ``info`` entries of the same name, in order (the first).
+INFO_FIELDS = tuple(field[0] for field in _INFO_FIELDS)
+#: One environment's step (the record of a structured array of shape (N,)): the ``info``
+#: entries, then the reward and the shown target's radius (m; 0 while resting).
+STEP = np.dtype([*_INFO_FIELDS, ("reward", np.float64), ("radius", np.float64)], align=True)
 
 
 @njit(cache=True)
@@ -161,8 +204,9 @@ def split_load(torque, tmax, load):
 
 @njit(cache=True)
 def effort(effort_mode, torque, load, active, tmax, out):
-    """The effort E of the reward into `out` (N,): ``||M_A - TL|| / 100`` over the six 3CC-r
-    models (``EFFORT_3CCR``; %MVC) or ``||T|| / T_max`` (``EFFORT_INSTANTANEOUS``; N·m)."""
+    """The effort E of the reward into ``out[i].effort`` (`out`: :data:`STEP` (N,)):
+    ``||M_A - TL|| / 100`` over the six 3CC-r models (``EFFORT_3CCR``; %MVC) or
+    ``||T|| / T_max`` (``EFFORT_INSTANTANEOUS``; N·m)."""
     n = torque.shape[0]
     for i in range(n):
         if effort_mode == EFFORT_3CCR:
@@ -170,22 +214,26 @@ def effort(effort_mode, torque, load, active, tmax, out):
             for c in range(load.shape[1]):
                 e = 0.01 * (active[i, c] - load[i, c])
                 s += e * e
-            out[i] = np.sqrt(s)
+            out[i].effort = np.sqrt(s)
         else:
-            out[i] = np.sqrt(torque[i, 0] ** 2 + torque[i, 1] ** 2 + torque[i, 2] ** 2) / tmax[i]
+            out[i].effort = (
+                np.sqrt(torque[i, 0] ** 2 + torque[i, 1] ** 2 + torque[i, 2] ** 2) / tmax[i]
+            )
 
 
 @njit(cache=True)
-def reward(fingertip, fingertip_before, dt, target, radius, resting, effort, applied, previous,
-           tau_p, tau_p_per_width, hit_bonus, tau_f, omega_p, omega_f, control_cost,
-           change_cost, hit_speed, selection_bonus, selected,
-           out_reward, out_rho_p, out_rho_f, out_control, out_change, out_distance,
-           out_hit):  # fmt: skip
+def reward(fingertip, fingertip_before, applied, previous, settings, selected, out):
     """Reward of thesis eqs. 4.5-4.7, less the controller's costs, for the target of the step.
 
+    `settings` is a :data:`REWARD_SETTINGS` record (0-d); `out` (:data:`STEP` (N,)) holds the
+    target shown during the step (``target``, ``radius``, ``resting``) and the ``effort`` E,
+    and receives ``reward``, ``reward_pointing`` (ρ_P), ``reward_fatigue`` (ρ_F),
+    ``cost_control``, ``cost_change``, ``distance`` and ``hit``.
+
     ``ρ = (ω_P ρ_P + ω_F ρ_F) / 100 - c_u - c_Δ``: ``ρ_P = 1`` on a hit (fingertip within
-    `radius` of the target centre, moving at most `hit_speed` m/s on average over the step),
-    else ``exp(-d² / τ_P²)``, and 0 while resting; ``ρ_F = exp(-E² / τ_F²)``. A
+    `radius` of the target centre, moving at most `hit_speed` m/s on average over the step
+    from `fingertip_before`), else ``exp(-d² / τ_P²)``, and 0 while resting;
+    ``ρ_F = exp(-E² / τ_F²)``. A
     `tau_p_per_width` k > 0 makes τ_P the target's width times k (``2 k radius``) instead of
     `tau_p`, so that nearness pays as much for a small target as for a large one. A
     `hit_bonus` b > 0 pays ``ρ_P = 1 + b`` on a hit, so that the last centimetres into a small
@@ -198,65 +246,71 @@ def reward(fingertip, fingertip_before, dt, target, radius, resting, effort, app
     ``c_Δ = change_cost · mean_j((u_j - u_j⁻)²)`` are over the four joints' applied torques
     `applied` (fractions of the MVTs) and those of the previous step, `previous`.
     """
+    s = settings[()]
     n = fingertip.shape[0]
     m = applied.shape[1]
     for i in range(n):
-        e = effort[i]
-        if tau_f > 0.0:
-            rho_f = np.exp(-((e / tau_f) ** 2))
+        o = out[i]
+        e = o.effort
+        if s.tau_f > 0.0:
+            rho_f = np.exp(-((e / s.tau_f) ** 2))
         else:
             rho_f = 1.0 if e == 0.0 else 0.0
-        if resting[i]:
+        if o.resting:
             rho_p = 0.0
-            out_distance[i] = np.nan
-            out_hit[i] = False
+            o.distance = np.nan
+            o.hit = False
         else:
-            dx = target[i, 0] - fingertip[i, 0]
-            dy = target[i, 1] - fingertip[i, 1]
-            dz = target[i, 2] - fingertip[i, 2]
+            dx = o.target[0] - fingertip[i, 0]
+            dy = o.target[1] - fingertip[i, 1]
+            dz = o.target[2] - fingertip[i, 2]
             d2 = dx * dx + dy * dy + dz * dz
             d = np.sqrt(d2)
-            hit = d <= radius[i]
-            if hit and hit_speed < np.inf:
+            hit = d <= o.radius
+            if hit and s.hit_speed < np.inf:
                 s2 = 0.0
                 for c in range(3):
                     s2 += (fingertip[i, c] - fingertip_before[i, c]) ** 2
-                hit = np.sqrt(s2) <= hit_speed * dt
-            if selection_bonus > 0.0:
-                rho_p = selection_bonus if hit and not selected[i] else 0.0
+                hit = np.sqrt(s2) <= s.hit_speed * s.dt
+            if s.selection_bonus > 0.0:
+                rho_p = s.selection_bonus if hit and not selected[i] else 0.0
                 selected[i] = selected[i] or hit
             else:
-                tau = 2.0 * tau_p_per_width * radius[i] if tau_p_per_width > 0.0 else tau_p
-                rho_p = 1.0 + hit_bonus if hit else np.exp(-d2 / (tau * tau))
-            out_distance[i] = d
-            out_hit[i] = hit
+                if s.tau_p_per_width > 0.0:
+                    tau = 2.0 * s.tau_p_per_width * o.radius
+                else:
+                    tau = s.tau_p
+                rho_p = 1.0 + s.hit_bonus if hit else np.exp(-d2 / (tau * tau))
+            o.distance = d
+            o.hit = hit
         control = 0.0
         change = 0.0
-        if control_cost > 0.0 or change_cost > 0.0:
+        if s.control_cost > 0.0 or s.change_cost > 0.0:
             for j in range(m):
                 control += applied[i, j] * applied[i, j]
                 du = applied[i, j] - previous[i, j]
                 change += du * du
-            control *= control_cost / m
-            change *= change_cost / m
-        out_rho_p[i] = rho_p
-        out_rho_f[i] = rho_f
-        out_control[i] = control
-        out_change[i] = change
-        out_reward[i] = 0.01 * (omega_p * rho_p + omega_f * rho_f) - control - change
+            control *= s.control_cost / m
+            change *= s.change_cost / m
+        o.reward_pointing = rho_p
+        o.reward_fatigue = rho_f
+        o.cost_control = control
+        o.cost_change = change
+        o.reward = 0.01 * (s.omega_p * rho_p + s.omega_f * rho_f) - control - change
 
 
 @njit(cache=True)
 def shape(fingertip, target, resting, presentation, shown, selected, tau_p, scale, gamma,
-          potential, out_reward, out_shaping):  # fmt: skip
+          potential, out):  # fmt: skip
     """Potential-based shaping of the selection reward (Ng, Harada & Russell 1999), in place.
 
     After the clock has moved on: a new presentation (`presentation` differs from `shown`)
     clears `selected`; the potential of the new state is ``Φ = exp(-d² / τ_P²)`` towards the
     target shown next, 0 while resting or once it is selected; ``F = γ Φ' - Φ`` is added to
-    the step's reward as ``scale · F`` and stored in `out_shaping`, and `potential` becomes
-    ``Φ'``. With γ the learner's discount, F leaves the optimal policy unchanged and only
-    guides learning.
+    the step's reward ``out[i].reward`` as ``scale · F`` and stored in
+    ``out[i].reward_shaping`` (`out`: :data:`STEP` (N,)), and `potential` becomes ``Φ'``.
+    With γ the learner's discount, F leaves the optimal policy unchanged and only guides
+    learning.
     """
     n = fingertip.shape[0]
     for i in range(n):
@@ -270,8 +324,8 @@ def shape(fingertip, target, resting, presentation, shown, selected, tau_p, scal
                 d2 += (target[i, c] - fingertip[i, c]) ** 2
             phi = np.exp(-d2 / (tau_p * tau_p))
         f = gamma * phi - potential[i]
-        out_shaping[i] = f
-        out_reward[i] += scale * f
+        out[i].reward_shaping = f
+        out[i].reward += scale * f
         potential[i] = phi
 
 

@@ -445,7 +445,7 @@ class PointingEnv(gym.Env):
         self._action[0] = check_action(action, (ACTION_SIZE,))
         core.step(self._action)
         truncated = bool(core.done[0])
-        return core.obs[0].copy(), float(core.reward[0]), False, truncated, core.info(0)
+        return core.obs[0].copy(), core.outputs["reward"].item(0), False, truncated, core.info(0)
 
     def render(self):
         """The current frame as an RGB array (H, W, 3) uint8, for ``render_mode="rgb_array"``.

@@ -7,6 +7,8 @@ tree of ``None``, bools, numbers, strings, bytes, lists and dicts, and :func:`re
 such a tree back into a *fresh* environment built by the same code from the same settings:
 
 - **data** is stored: NumPy arrays (as dtype, shape and bytes; numeric and bool dtypes only),
+  structured arrays of such fields (as the fields' names, dtypes and shapes and their bytes
+  one field after the other; the layout is NumPy's for those fields, packed or aligned),
   NumPy scalars and dtypes, Python scalars and strings, tuples, lists and dicts of data,
   :class:`numpy.random.Generator` (its bit generator's state), the allow-listed records
   :class:`arm.Anthropometry`, :class:`arm.Segment`, :class:`arm.population.PopulationSpec` and
@@ -46,6 +48,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import functools
+import math
 import types
 from typing import Any
 
@@ -103,6 +106,13 @@ _FROM_FRESH = (
 )
 #: Array kinds stored as bytes: bool, signed and unsigned integers, floats, complex.
 _ARRAY_KINDS = "biufc"
+
+
+def _structured_dtype(fields: list[dict[str, Any]], aligned: bool) -> np.dtype:
+    """The structured dtype of `fields` (checked names, plain dtypes and shapes)."""
+    return np.dtype(
+        [(f["name"], np.dtype(f["dtype"]), tuple(f["shape"])) for f in fields], align=aligned
+    )
 
 
 def _record_name(value: Any) -> str | None:
@@ -218,6 +228,8 @@ class _Capture:
         }
 
     def _array(self, ident: int, value: np.ndarray, where: str) -> dict[str, Any]:
+        if value.dtype.names is not None:
+            return self._structured(ident, value, where)
         base = value.base
         owner = isinstance(base, np.ndarray) and base.base is None
         if owner and (base.flags.c_contiguous or base.flags.f_contiguous):
@@ -242,6 +254,34 @@ class _Capture:
             "shape": list(value.shape),
             "order": "F" if fortran else "C",
             "data": value.tobytes(order="F" if fortran else "C"),
+            "writeable": bool(value.flags.writeable),
+        }
+
+    def _structured(self, ident: int, value: np.ndarray, where: str) -> dict[str, Any]:
+        # Stored as data: each field's name, plain dtype and shape, and its bytes. Restored
+        # with NumPy's own layout for those fields (so offsets are never read from a file).
+        dtype = value.dtype
+        fields = []
+        for name in dtype.names:
+            field = dtype.fields[name]
+            if len(field) != 2:
+                raise ValueError(f"{where}: field {name!r} has a title (not stored)")
+            base, shape = field[0].base, field[0].shape
+            fields.append(
+                {"name": name, "dtype": self._dtype(base, f"{where}.{name}"), "shape": list(shape)}
+            )
+        if _structured_dtype(fields, dtype.isalignedstruct) != dtype:
+            raise ValueError(
+                f"{where}: structured dtype {dtype} has a layout of its own (offsets or size); "
+                "only NumPy's packed or aligned layout of its fields is stored"
+            )
+        return {
+            "kind": "structured",
+            "id": ident,
+            "fields": fields,
+            "aligned": dtype.isalignedstruct,
+            "shape": list(value.shape),
+            "data": [np.ascontiguousarray(value[name]).tobytes() for name in dtype.names],
             "writeable": bool(value.flags.writeable),
         }
 
@@ -384,6 +424,45 @@ class _Restore:
         if type(data) is not bytes or len(data) != size:
             raise ValueError(f"{where}: array of shape {tuple(shape)} {dtype} needs {size} bytes")
         array = np.frombuffer(data, dtype=dtype).reshape(shape, order=order).copy(order=order)
+        array.flags.writeable = bool(node["writeable"])
+        return self._keep(node, array)
+
+    def _structured(self, node: dict, fresh: Any, where: str) -> np.ndarray:
+        fields, aligned, data = node["fields"], node["aligned"], node["data"]
+        if not (type(fields) is list and fields and all(type(f) is dict for f in fields)):
+            raise ValueError(f"{where}: structured fields must be a non-empty list of dicts")
+        if type(aligned) is not bool:
+            raise ValueError(f"{where}: structured 'aligned' must be True or False")
+        if not (type(data) is list and len(data) == len(fields)):
+            raise ValueError(f"{where}: structured data must be a list of bytes, one per field")
+        described = []
+        for k, field in enumerate(fields):
+            name = field["name"]
+            if type(name) is not str or not name:
+                raise ValueError(f"{where}: field {k}: names must be non-empty strings")
+            dtype = self._dtype_of(field["dtype"], f"{where}.{name}")
+            shape = self._sizes(field["shape"], f"{where}.{name}", "shape")
+            described.append({"name": name, "dtype": dtype.str, "shape": shape})
+        try:
+            dtype = _structured_dtype(described, aligned)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"{where}: invalid structured dtype: {error}") from None
+        if list(dtype.names) != [f["name"] for f in described]:
+            raise ValueError(f"{where}: invalid structured field names")
+        shape = self._sizes(node["shape"], where, "shape")
+        count = math.prod(shape)
+        # Every field's bytes are checked before anything is allocated.
+        for name, chunk in zip(dtype.names, data, strict=True):
+            size = count * dtype.fields[name][0].itemsize
+            if type(chunk) is not bytes or len(chunk) != size:
+                raise ValueError(
+                    f"{where}.{name}: field of {count} records of {dtype.fields[name][0]} "
+                    f"needs {size} bytes"
+                )
+        array = np.zeros(shape, dtype)
+        for name, chunk in zip(dtype.names, data, strict=True):
+            field = array[name]
+            field[...] = np.frombuffer(chunk, dtype=field.dtype).reshape(field.shape)
         array.flags.writeable = bool(node["writeable"])
         return self._keep(node, array)
 

@@ -14,6 +14,7 @@ from gymnasium.vector.utils import batch_space
 
 import threecc
 from rl._core import PointingCore
+from rl._kernels import INFO_FIELDS
 from rl._render import ready_renderer
 from rl.env import ACTION_SIZE, check_action
 
@@ -261,7 +262,7 @@ class PointingVectorEnv(gym.vector.VectorEnv):
             raise gym.error.ResetNeeded("call reset() before step()")
         a = check_action(actions, (self.num_envs, ACTION_SIZE))
         core.step(a)
-        reward = core.reward.copy()
+        reward = core.outputs["reward"].copy()
         truncated = core.done | (core.steps >= self._limit)
         terminated = np.zeros(self.num_envs, dtype=bool)
         info = self._step_info()
@@ -288,29 +289,18 @@ class PointingVectorEnv(gym.vector.VectorEnv):
 
     def _step_info(self) -> dict:
         core = self._core
+        out = core.outputs
+        info = {name: out[name].copy() for name in INFO_FIELDS}
         MA, MF, MR = core.fatigue
-        info = {
-            "distance": core.distance.copy(),
-            "hit": core.hit.copy(),
-            "resting": core.step_resting.copy(),
-            "target": core.step_target.copy(),
-            "target_index": core.step_index.copy(),
-            "time": core.steps * core.dt,
-            "shoulder_torque": core.torque.copy(),
-            "target_load": core.load.copy(),
-            "fatigue": threecc.State(MA.copy(), MF.copy(), MR.copy()),
-            "effort": core.effort_value.copy(),
-            "reward_pointing": core.rho_p.copy(),
-            "reward_fatigue": core.rho_f.copy(),
-            "cost_control": core.cost_control.copy(),
-            "cost_change": core.cost_change.copy(),
-            "reward_shaping": core.shaping.copy(),
-            "selected": core.selected.copy(),
-            "applied_torque": core.applied.copy(),
-            "fingertip": core.segments[:, 6:9].copy(),
-            "q": core.q.copy(),
-            "v": core.v.copy(),
-        }
+        info["time"] = core.steps * core.dt
+        info["shoulder_torque"] = core.torque.copy()
+        info["target_load"] = core.load.copy()
+        info["fatigue"] = threecc.State(MA.copy(), MF.copy(), MR.copy())
+        info["selected"] = core.selected.copy()
+        info["applied_torque"] = core.applied.copy()
+        info["fingertip"] = core.segments[:, 6:9].copy()
+        info["q"] = core.q.copy()
+        info["v"] = core.v.copy()
         return self._with_masks(info)
 
     def _with_masks(self, info: dict) -> dict:

@@ -158,7 +158,7 @@ def test_a_layout_presents_its_targets_in_order_with_their_sizes():
     for _ in range(80):
         *_, truncated, info = env.step(np.zeros(4))
         shown.append(info["target_index"])
-        radius.append(env._core.step_radius[0])
+        radius.append(env._core.outputs["radius"][0])
         if truncated:
             break
     # 0.5 s per target (10 steps): 2, 0, 2, 0 in the first period, a rest, 2, 0 again.

@@ -154,13 +154,12 @@ def test_kernel_switches_targets_every_switch_time_and_rests():
     assert presentation[70] == -1 and len(set(presentation[:95].tolist())) == 7
 
 
-# K.reward's settings in the reward tests, PointingEnv's defaults: dt 0.05 s, targets of 5 cm
-# radius, tau_P = 0.15 m (not relative to the width), omega_P = 100 and omega_F = 0.01 (so
-# rho = rho_P + 1e-4 rho_F), and none of the controller's costs, the slow-hit rule or the
-# selection bonus.
+# K.reward's settings in the reward tests (the fields of a K.REWARD_SETTINGS record but tau_F),
+# PointingEnv's defaults: dt 0.05 s, tau_P = 0.15 m (not relative to the width), omega_P = 100
+# and omega_F = 0.01 (so rho = rho_P + 1e-4 rho_F), and none of the controller's costs, the
+# slow-hit rule or the selection bonus; the targets have 5 cm radius.
 REWARD_SETTINGS = {
     "dt": 0.05,
-    "radius": 0.05,
     "tau_p": 0.15,
     "tau_p_per_width": 0.0,
     "hit_bonus": 0.0,
@@ -171,34 +170,42 @@ REWARD_SETTINGS = {
     "hit_speed": math.inf,
     "selection_bonus": 0.0,
 }
-REWARD_OUTPUTS = ("reward", "rho_p", "rho_f", "control", "change", "distance", "hit")
+# What _reward returns after the effort: fields of the step's record (K.STEP).
+REWARD_OUTPUTS = (
+    "reward",
+    "reward_pointing",
+    "reward_fatigue",
+    "cost_control",
+    "cost_change",
+    "distance",
+    "hit",
+)
 
 
-def _reward(fingertip, torque, load, active, tmax, target, resting, mode, tau_f, **given):
-    """K.effort, then K.reward with `given` (K.reward's own argument names) in place of
-    REWARD_SETTINGS and of the defaults below; returns the effort and the outputs."""
+def _reward(
+    fingertip, torque, load, active, tmax, target, resting, mode, tau_f, radius=0.05, **given
+):
+    """K.effort, then K.reward with `given` (settings or K.reward's own array arguments) in
+    place of REWARD_SETTINGS and of the defaults below; returns the effort and the outputs."""
     n = len(fingertip)
-    effort = np.zeros(n)
-    K.effort(mode, torque, load, active, tmax, effort)
-    arguments = {
-        **REWARD_SETTINGS,
-        "fingertip": fingertip,
+    settings = {**REWARD_SETTINGS, "tau_f": tau_f}
+    arrays = {
         "fingertip_before": fingertip,  # no motion over the step
-        "target": target,
-        "resting": resting,
-        "effort": effort,
         "applied": np.zeros((n, 4)),
         "previous": np.zeros((n, 4)),
-        "tau_f": tau_f,
         "selected": np.zeros(n, dtype=bool),
     }
-    unknown = set(given) - set(arguments)
-    assert not unknown, f"K.reward has no argument {unknown}"
-    arguments.update(given)
-    arguments["radius"] = np.full(n, arguments["radius"])
-    out = {name: np.zeros(n, dtype=bool if name == "hit" else float) for name in REWARD_OUTPUTS}
-    K.reward(**arguments, **{f"out_{name}": array for name, array in out.items()})
-    return effort, *out.values()
+    unknown = set(given) - set(settings) - set(arrays)
+    assert not unknown, f"K.reward has no setting or argument {unknown}"
+    assert sorted(settings) == sorted(K.REWARD_SETTINGS.names)
+    settings.update((k, v) for k, v in given.items() if k in settings)
+    arrays.update((k, v) for k, v in given.items() if k in arrays)
+    record = np.array(tuple(settings[k] for k in K.REWARD_SETTINGS.names), K.REWARD_SETTINGS)
+    out = np.zeros(n, dtype=K.STEP)
+    out["target"], out["radius"], out["resting"] = target, radius, resting
+    K.effort(mode, torque, load, active, tmax, out)
+    K.reward(fingertip, **arrays, settings=record, out=out)
+    return out["effort"].copy(), *(out[name].copy() for name in REWARD_OUTPUTS)
 
 
 def test_tau_p_per_width_scales_the_nearness_term_with_the_target():
@@ -318,13 +325,13 @@ def test_selection_pays_once_per_presentation_and_shaping_telescopes():
     total, discount = 0.0, 1.0
     for step in range(50):
         tip = rng.uniform(-0.3, 0.3, (n, 3))
-        reward, shaping = np.zeros(n), np.zeros(n)
+        out = np.zeros(n, dtype=K.STEP)  # the step's reward and shaping
         presentation = np.array([1 if step < 25 else 2])  # two presentations
         K.shape(tip, target, np.zeros(n, dtype=bool), presentation, shown, selected,
-                tau_p, 1.0, gamma, potential, reward, shaping)  # fmt: skip
+                tau_p, 1.0, gamma, potential, out)  # fmt: skip
         assert not selected[0] and shown[0] == presentation[0]
-        assert reward[0] == shaping[0]
-        total += discount * shaping[0]
+        assert out["reward"][0] == out["reward_shaping"][0]
+        total += discount * out["reward_shaping"][0]
         discount *= gamma
     final = np.exp(-np.sum(tip**2) / tau_p**2)
     assert total == pytest.approx(-start + discount * final, rel=1e-12)

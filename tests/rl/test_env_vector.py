@@ -31,6 +31,53 @@ def test_batch_reproduces_single_environments_seeded_seed_plus_i():
             np.testing.assert_equal(info_b["distance"][i], info["distance"])
 
 
+# The entries of a step's info (rl.PointingEnv's docs; a batch adds a "_" mask for each).
+STEP_INFO = {
+    "distance": float,
+    "hit": bool,
+    "resting": bool,
+    "target": np.ndarray,
+    "target_index": int,
+    "time": float,
+    "shoulder_torque": np.ndarray,
+    "target_load": np.ndarray,
+    "fatigue": tuple,
+    "effort": float,
+    "reward_pointing": float,
+    "reward_fatigue": float,
+    "cost_control": float,
+    "cost_change": float,
+    "reward_shaping": float,
+    "selected": bool,
+    "applied_torque": np.ndarray,
+    "fingertip": np.ndarray,
+    "q": np.ndarray,
+    "v": np.ndarray,
+}
+
+
+def test_step_info_has_the_documented_entries_of_plain_types_and_a_batch_agrees():
+    n = 2
+    actions = np.random.default_rng(1).uniform(-1, 1, (30, n, 4))
+    batch = PointingVectorEnv(n, selection_bonus=5.0, stagger_starts=False)
+    batch.reset(seed=5)
+    singles = [PointingEnv(selection_bonus=5.0) for _ in range(n)]
+    for i, env in enumerate(singles):
+        env.reset(seed=5 + i)
+    for a in actions:
+        *_, info_b = batch.step(a)
+        assert set(info_b) == set(STEP_INFO) | {"_" + key for key in STEP_INFO}
+        for i, env in enumerate(singles):
+            *_, info = env.step(a[i])
+            assert set(info) == set(STEP_INFO)
+            for key, kind in STEP_INFO.items():
+                assert isinstance(info[key], kind), key
+                if key != "fatigue":
+                    np.testing.assert_array_equal(info_b[key][i], info[key])
+            assert not np.shares_memory(info["target"], env.unwrapped._core.outputs)
+    assert info_b["reward_shaping"].any() and info_b["cost_control"].all()
+
+
 @pytest.mark.parametrize(("model", "size"), [("thesis", 26), ("human", 30)])
 def test_spaces_and_info_shapes(model, size):
     envs = PointingVectorEnv(5, model=model)

@@ -247,6 +247,22 @@ def test_ppo_refuses_to_checkpoint_what_it_cannot_save_as_data():
         state_dict(agent)
 
 
+def _structured_node(
+    dtype="<f8", name="x", shape=None, fields=None, twice=False, aligned=False, data=None
+):
+    """A structured array node of two float64 records (field "x"), with one part crafted."""
+    field = {"name": name, "dtype": dtype, "shape": []}
+    return {
+        "kind": "structured",
+        "id": 0,
+        "fields": [field, field] if twice else [field] if fields is None else fields,
+        "aligned": aligned,
+        "shape": [2] if shape is None else shape,
+        "data": [bytes(16)] * (2 if twice else 1) if data is None else data,
+        "writeable": True,
+    }
+
+
 @pytest.mark.parametrize(
     ("root", "message"),
     [
@@ -271,6 +287,17 @@ def test_ppo_refuses_to_checkpoint_what_it_cannot_save_as_data():
         ({"kind": "generator", "id": 0, "bit_generator": "Evil", "state": {}}, "not allow-listed"),
         ({"kind": "ref", "id": 7}, "not restored yet"),
         ({"kind": "list", "id": 0}, "KeyError"),
+        (_structured_node(dtype="|O"), "not a plain numeric"),
+        (_structured_node(dtype="[('x', '<f8')]"), "unknown dtype"),
+        (_structured_node(name=3), "names must be non-empty strings"),
+        (_structured_node(name=""), "names must be non-empty strings"),
+        (_structured_node(fields=[]), "non-empty list of dicts"),
+        (_structured_node(twice=True), "invalid structured dtype"),
+        (_structured_node(shape=[-1]), "list of sizes"),
+        (_structured_node(shape=[1 << 62]), "needs 36893488147419103232 bytes"),
+        (_structured_node(aligned=1), "True or False"),
+        (_structured_node(data=[b"1234567"]), "needs 16 bytes"),
+        (_structured_node(data=[]), "one per field"),
     ],
 )
 def test_crafted_snapshots_are_refused(root, message):
@@ -362,3 +389,32 @@ def test_a_crafted_view_cannot_reach_outside_its_base():
     tree["root"]["offset"] = 1 << 20
     with pytest.raises(ValueError, match="does not fit its base"):
         snapshot.restore(tree)
+
+
+def test_structured_arrays_round_trip_field_by_field_and_custom_layouts_are_refused():
+    packed = np.zeros((2, 2), [("a", "<i4"), ("b", "?", (2,)), ("c", ">f8")])
+    packed["a"] = [[1, -2], [3, 4]]
+    packed["b"][0, 1] = True
+    packed["c"] = np.nan
+    aligned = np.zeros(3, np.dtype([("hit", "?"), ("target", "<f8", (3,))], align=True))
+    aligned["target"] = np.arange(9.0).reshape(3, 3)
+    aligned["hit"] = [True, False, True]
+    one = np.array((1.5, 7), dtype=[("x", "<f8"), ("n", "<i8")])  # 0-d: one record
+    value = {"packed": packed, "aligned": aligned, "one": one, "view": aligned["target"]}
+    restored = snapshot.restore(_through_a_file(snapshot.capture(value)))
+    for key in ("packed", "aligned", "one"):
+        assert restored[key].dtype == value[key].dtype
+        assert restored[key].shape == value[key].shape
+        for name in value[key].dtype.names:  # bit for bit, field by field (not the padding)
+            assert restored[key][name].tobytes() == value[key][name].tobytes()
+    restored["aligned"]["target"][1, 2] = -1.0  # a field's view stays a view of the record
+    assert restored["view"][1, 2] == -1.0
+    custom = np.dtype({"names": ["a"], "formats": ["<f8"], "offsets": [8], "itemsize": 16})
+    with pytest.raises(ValueError, match=r"root\['x'\]: structured dtype .* layout of its own"):
+        snapshot.capture({"x": np.zeros(2, custom)})
+    titled = np.dtype([(("a title", "a"), "<f8")])
+    with pytest.raises(ValueError, match="has a title"):
+        snapshot.capture(np.zeros(2, titled))
+    nested = np.dtype([("inner", [("x", "<f8")])])
+    with pytest.raises(ValueError, match="not a plain numeric"):
+        snapshot.capture(np.zeros(2, nested))
