@@ -8,7 +8,8 @@ such a tree back into a *fresh* environment built by the same code from the same
 
 - **data** is stored: NumPy arrays (as dtype, shape and bytes; numeric and bool dtypes only),
   structured arrays of such fields (as the fields' names, dtypes and shapes and their bytes
-  one field after the other; the layout is NumPy's for those fields, packed or aligned),
+  one field after the other; the layout is NumPy's for those fields, packed or aligned; not
+  as a view of another array),
   NumPy scalars and dtypes, Python scalars and strings, tuples, lists and dicts of data,
   :class:`numpy.random.Generator` (its bit generator's state), the allow-listed records
   :class:`arm.Anthropometry`, :class:`arm.Segment`, :class:`arm.population.PopulationSpec` and
@@ -261,6 +262,11 @@ class _Capture:
         # Stored as data: each field's name, plain dtype and shape, and its bytes. Restored
         # with NumPy's own layout for those fields (so offsets are never read from a file).
         dtype = value.dtype
+        if value.base is not None:
+            raise ValueError(
+                f"{where}: a structured array that is a view of another is not stored (keep "
+                "the array itself, or a plain-dtype view of one of its fields)"
+            )
         fields = []
         for name in dtype.names:
             field = dtype.fields[name]

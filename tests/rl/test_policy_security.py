@@ -415,6 +415,8 @@ def test_structured_arrays_round_trip_field_by_field_and_custom_layouts_are_refu
     titled = np.dtype([(("a title", "a"), "<f8")])
     with pytest.raises(ValueError, match="has a title"):
         snapshot.capture(np.zeros(2, titled))
+    with pytest.raises(ValueError, match="view of another is not stored"):
+        snapshot.capture(packed[1:])
     nested = np.dtype([("inner", [("x", "<f8")])])
     with pytest.raises(ValueError, match="not a plain numeric"):
         snapshot.capture(np.zeros(2, nested))
