@@ -18,11 +18,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("threecc", "arm", "rl", "validation")
 
 #: Cycles still being taken apart on other branches of the same change (issue 13, step 4):
-#: each is allowed only with exactly these edges, and goes when its branch lands.
-PENDING = {
-    # validation.cli builds sweep's parser; sweep imports the CLI's UsageError in a function.
-    frozenset({("validation.cli", "validation.sweep"), ("validation.sweep", "validation.cli")}),
-}
+#: each is allowed only with exactly these edges, and goes when its branch lands. None is left.
+PENDING: set[frozenset[tuple[str, str]]] = set()
 
 
 def _modules() -> dict[str, Path]:

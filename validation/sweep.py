@@ -8,27 +8,32 @@ reach it and the naturalness η. The thesis sweeps τ_F from 0 to 0.5 in steps o
 (:data:`THESIS_TAU_F`, 26 values, 52 trainings with both effort models) and reports the sweet
 spot 0.1 <= τ_F <= 0.18 for 3CC-r and 0.16-0.18 for instantaneous effort.
 
-Fifty-two trainings outgrow one machine, so the points run as `Ray <https://www.ray.io>`_
-tasks (the optional ``cluster`` extra): a local Ray instance by default, a cluster given its
-address. The sweep survives crashes and interruptions:
+Fifty-two trainings outgrow one machine, so the grid τ_F × effort model runs on
+`Ray Tune <https://docs.ray.io/en/latest/tune/>`_ (the optional ``cluster`` extra), one trial
+per point: a local Ray instance by default, a cluster given its address. Tune schedules the
+trials on the free CPUs, retries a failed one (``retries`` times, its ``FailureConfig``) and
+keeps the experiment's state in ``<out>/tune/``; the sweep itself keeps:
 
-- each finished point is saved at once, atomically, as ``<out>/points/<key>.json``, and its run
-  folder (policy, learning curve, metrics) as ``<out>/runs/<key>/``;
-- a rerun with the same configuration skips finished points; a point whose training was cut
-  short continues from its last checkpoint (:func:`rl.train.resume`, bit for bit);
-- a failed point (an exception or a crashed worker) is retried once; if it fails again it is
-  reported and the sweep goes on with the others (rerun to try it again);
-- SIGTERM and SIGHUP stop the sweep as Ctrl-C does (running points cancelled, the local Ray
-  instance shut down); after a SIGKILL, which no program can catch, Ray's GCS and raylet stop
-  at once, its workers within seconds and its two agents after a minute or two, by
-  themselves, and the next run removes the temporary files a write cut short left behind.
+- ``<out>/points/<key>.json``: each finished point's record (JSON, written atomically from
+  Tune's results); a rerun with the same configuration skips these points;
+- ``<out>/runs/<key>/``: the point's run folder (policy, learning curve, metrics), written by
+  the trial itself: on a cluster, ``out`` must be a folder every node sees (as Tune's storage
+  must be). A training cut short continues from its checkpoint (:func:`rl.train.resume`, bit
+  for bit), and a finished training is evaluated without training it again;
+- a driver killed mid-sweep is continued by the next run with the same points: Tune restores
+  its experiment (``Tuner.restore``), so trials that had finished are not run again and the
+  others start again (from their training checkpoints); failed points are tried again;
+- SIGTERM and SIGHUP stop the sweep as Ctrl-C does (Tune saves its state and stops the trials,
+  the local Ray instance is shut down).
 
 The files in ``out`` are data, so a sweep folder from elsewhere is safe to continue: point
 records are read as JSON and checked, checkpoints with ``torch.load(weights_only=True)``
-(:func:`rl.train.resume`; a damaged or foreign one restarts its point), and a worker's
-record can only send back the files of :data:`RUN_FILES` into its point's run folder. A
-local Ray instance (no ``address``) listens on 127.0.0.1 only. A grid holds at most
-:data:`MAX_TAU_VALUES` τ_F values.
+(:func:`rl.train.resume`; a damaged or foreign one restarts its point). Tune's experiment state
+is pickled, so it is restored only when this user started it at this very folder (a random id
+in ``<out>/tune/sweep.json`` that a record outside ``out``, in ``$XDG_STATE_HOME/midair-fatigue/
+sweeps/``, names); any other is deleted and its points run as a new experiment. A local Ray
+instance (no ``address``) listens on 127.0.0.1 only. A grid holds at most :data:`MAX_TAU_VALUES`
+τ_F values.
 
 ``<out>/sweep.csv`` holds one row per finished point and ``<out>/sweep.png`` the Fig. 5.3-style
 figure: median distance and median time to reach against η, per effort model, the Pareto front
@@ -40,18 +45,18 @@ Command line: ``python -m validation sweep --out results/sweep`` (``--help`` for
 from __future__ import annotations
 
 import argparse
-import collections
 import contextlib
 import csv
 import dataclasses
 import json
 import math
 import os
+import secrets
 import shutil
+import signal
 import socket
 import sys
 import time
-import traceback
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -59,7 +64,8 @@ from typing import Any
 
 import numpy as np
 
-from threecc.files import atomic_path, save_figure
+from threecc.command_line import UsageError, json_object
+from threecc.files import atomic_path, save_figure, write_text
 from validation.metrics import NATURALNESS_TERMS, normalised_speed
 
 __all__ = [
@@ -84,8 +90,9 @@ TAU_DECIMALS = 6
 #: Most τ_F values in one sweep (each is a training per effort model; the thesis has 26).
 MAX_TAU_VALUES = 1000
 POINT_FORMAT = "validation.sweep.point/1"
-#: Files of a run folder sent back from a worker (the checkpoint is deleted once a point is done).
-RUN_FILES = ("settings.json", "run.json", "metrics.csv", "learning_curve.png", "policy.pt")
+EXPERIMENT_FORMAT = "validation.sweep.experiment/1"
+#: Name of the Tune experiment in ``<out>/tune/``.
+EXPERIMENT = "sweep"
 #: Columns of ``sweep.csv`` that measure time, so differ between otherwise identical sweeps.
 TIMING_COLUMNS = ("train_s", "eval_s")
 MEASURES = ("distance", "time_to_reach", "hit_rate", "d_E", "phi_E", "phi_A", "v_A")
@@ -244,7 +251,7 @@ class SweepConfig:
 # One point
 # ----------------------------------------------------------------------------------------------
 def run_point(point: SweepPoint, config: SweepConfig, run_dir: str | os.PathLike) -> dict:
-    """Train and evaluate one point; the function each worker runs.
+    """Train and evaluate one point; the function each trial runs.
 
     Continues an interrupted training in `run_dir` from its checkpoint, reuses a finished one,
     and starts afresh otherwise (also when the folder holds a start that never reached its first
@@ -261,10 +268,9 @@ def run_point(point: SweepPoint, config: SweepConfig, run_dir: str | os.PathLike
     -------
     dict
         The point's record (JSON values): ``effort``, ``tau_f``, ``overall`` and ``zones``
-        (:meth:`validation.metrics.Summary.as_dict` of all agents and per zone), ``train_s``
-        (training wall time over all its sessions, s), ``eval_s`` (s), ``host``,
-        ``git_revision`` (of the training, from its ``run.json``); and under
-        ``"files"`` the run folder's files as bytes (for a driver on another machine).
+        (:meth:`validation.metrics.Summary.as_dict` of all agents and per zone),
+        ``total_steps``, ``train_s`` (training wall time over all its sessions, s), ``eval_s``
+        (s), ``host``, ``git_revision`` (of the training, from its ``run.json``).
     """
     import torch
 
@@ -297,6 +303,7 @@ def _train_and_evaluate(point: SweepPoint, config: SweepConfig, settings, run_di
         if not resumed:
             shutil.rmtree(run_dir, ignore_errors=True)
             train(settings, run_dir, **options)
+    (run_dir / "checkpoint.pt").unlink(missing_ok=True)  # the policy is all a finished point needs
     metrics = read_metrics(run_dir / "metrics.csv")
     tic = time.perf_counter()
     evaluation = evaluate(
@@ -308,9 +315,6 @@ def _train_and_evaluate(point: SweepPoint, config: SweepConfig, settings, run_di
         progress=False,
     )
     eval_s = time.perf_counter() - tic
-    files = {
-        name: (run_dir / name).read_bytes() for name in RUN_FILES if (run_dir / name).is_file()
-    }
     return {
         "effort": point.effort,
         "tau_f": point.tau_f,
@@ -320,138 +324,114 @@ def _train_and_evaluate(point: SweepPoint, config: SweepConfig, settings, run_di
         "train_s": float(metrics[-1]["time_s"]) if metrics else 0.0,
         "eval_s": eval_s,
         "host": socket.gethostname(),
-        "git_revision": _git_revision(files.get("run.json")),
-        "files": files,
+        "git_revision": _git_revision(run_dir / "run.json"),
     }
 
 
-def _git_revision(run_json: bytes | None) -> str | None:
-    """The training's revision from the bytes of its ``run.json`` (None if absent or unreadable)."""
+def _git_revision(run_json: Path) -> str | None:
+    """The training's revision from its ``run.json`` (None if absent or unreadable)."""
     try:
-        return json.loads(run_json).get("git_revision")
-    except (TypeError, ValueError, AttributeError):
+        return json.loads(run_json.read_text()).get("git_revision")
+    except (OSError, ValueError, AttributeError):
         return None
 
 
 PointFunction = Callable[[SweepPoint, SweepConfig, str], dict]
 
 
-def _run_in_worker(point_fn: PointFunction, point: SweepPoint, config: SweepConfig, run_dir: str):
-    """A Ray task: one core's worth of threads, then the point."""
+def _checked_record(record: Any) -> dict:
+    """`record` if it has every measure (a point function's result), else ValueError."""
+    overall = record.get("overall") if isinstance(record, dict) else None
+    if not isinstance(overall, dict):
+        raise ValueError("the point's record has no 'overall' dict of measures")
+    missing = [m for m in (*MEASURES, "naturalness") if m not in overall]
+    if missing:
+        raise ValueError(f"the point's record lacks the measures {', '.join(missing)}")
+    return record
+
+
+def _trial(params: dict, *, point_fn: PointFunction, config: SweepConfig, out: str, run: str):
+    """The Tune trainable: one point, its record reported as JSON (the numbers exactly).
+
+    `run` names the sweep run that started the trial: a result of an earlier run (restored by
+    ``Tuner.restore``) is a point that was not run again.
+    """
     import numba
     import torch
+    from ray import tune
 
     torch.set_num_threads(1)
     numba.set_num_threads(1)
-    return point_fn(point, config, run_dir)
+    point = SweepPoint(**params["point"])
+    record = _checked_record(point_fn(point, config, str(Path(out) / "runs" / point.key)))
+    o = record["overall"]
+    # The record travels as a JSON string: Tune's loggers need not handle its nested dicts,
+    # and the driver reads plain data. The numbers beside it are for Tune's progress table.
+    tune.report(
+        {
+            "record": json.dumps(record),
+            "run": run,
+            "naturalness": float(o["naturalness"]),
+            "distance": float(o["distance"]),
+        }
+    )
+
+
+def _trial_dirname(trial: Any) -> str:
+    return SweepPoint(**trial.config["point"]).key
 
 
 # ----------------------------------------------------------------------------------------------
-# Executors: where points run
+# Ray: a local instance on loopback only, or a cluster
 # ----------------------------------------------------------------------------------------------
-class _LocalExecutor:
-    """Runs points one after the other in this process (no Ray needed)."""
-
-    def __init__(self, point_fn: PointFunction) -> None:
-        self.point_fn = point_fn
-        self.queue: collections.deque = collections.deque()
-
-    def capacity(self) -> int:
-        return 1
-
-    def submit(self, job: Any, point: SweepPoint, config: SweepConfig, run_dir: str) -> None:
-        self.queue.append((job, point, config, run_dir))
-
-    def wait(self) -> list[tuple[Any, Any, BaseException | None]]:
-        job, point, config, run_dir = self.queue.popleft()
-        try:
-            return [(job, self.point_fn(point, config, run_dir), None)]
-        except Exception as error:
-            return [(job, None, error)]
-
-    def cancel(self) -> None:
-        self.queue.clear()
-
-    def close(self) -> None:
-        pass
-
-
-class _RayExecutor:
-    """Runs points as Ray tasks, each on `cpus` CPUs."""
-
-    def __init__(
-        self, point_fn: PointFunction, *, address: str | None, num_cpus: int | None, cpus: float
-    ) -> None:
-        try:
-            import ray
-        except ImportError:
-            raise ValueError(
-                "backend 'ray' needs Ray: pip install 'midair-fatigue[cluster]', "
-                "or use backend 'local'"
-            ) from None
-        import logging
-
-        self.ray = ray
-        self.cpus = cpus
-        if address is not None:
-            _check_reachable(address)
-        self.owner = not ray.is_initialized()
-        if self.owner:
-            options: dict[str, Any] = {
-                "include_dashboard": False,
-                "log_to_driver": False,
-                "logging_level": logging.WARNING,
-            }
-            if address is None:
-                # Points exchange only small results: a small object store is plenty.
-                options |= {"num_cpus": num_cpus, "object_store_memory": 256 * 2**20}
-            local = _loopback_only(ray) if address is None else contextlib.nullcontext()
-            try:
-                with local:
-                    ray.init(address=address, **options)
-            # Ray raises a bare Exception when its node does not come up in time (an overloaded
-            # machine): one line for the user as for its other errors.
-            except Exception as error:
-                where = address or "a local instance"
-                raise ValueError(f"cannot start Ray on {where}: {error}") from None
-        # max_retries=0: the sweep retries itself, so a crashed worker counts as one attempt.
-        self.task = ray.remote(num_cpus=cpus, max_retries=0)(_run_in_worker)
-        self.point_fn = ray.put(point_fn)
-        self.running: dict[Any, Any] = {}
-
-    def capacity(self) -> int:
-        cpus = self.ray.cluster_resources().get("CPU", 0.0)
-        return max(1, int(cpus // self.cpus))
-
-    def submit(self, job: Any, point: SweepPoint, config: SweepConfig, run_dir: str) -> None:
-        self.running[self.task.remote(self.point_fn, point, config, run_dir)] = job
-
-    def wait(self) -> list[tuple[Any, Any, BaseException | None]]:
-        ready, _ = self.ray.wait(list(self.running), num_returns=1, timeout=None)
-        out = []
-        for ref in ready:
-            job = self.running.pop(ref)
-            try:
-                out.append((job, self.ray.get(ref), None))
-            except Exception as error:  # RayTaskError wraps the point's; worker crashes too
-                out.append((job, None, error))
-        return out
-
-    def cancel(self) -> None:
-        for ref in self.running:
-            with contextlib.suppress(Exception):
-                self.ray.cancel(ref, force=True)
-        self.running.clear()
-
-    def close(self) -> None:
-        if self.owner:
-            self.ray.shutdown()
-
-
 #: Ray's switch between its cluster mode (a node announces, and its gRPC servers listen on, the
 #: machine's network address: all interfaces) and its single-machine mode (the loopback
 #: address), the default on Windows and macOS. Read by Ray when a node starts.
 _RAY_CLUSTER_SWITCH = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
+@contextlib.contextmanager
+def _ray(address: str | None, num_cpus: int | None):
+    """Ray for the sweep's trials: the instance already started, a cluster, or a local one.
+
+    A local instance is shut down on leaving; one started with ``ray.init`` before the sweep
+    is used as it is and left running.
+    """
+    try:
+        import ray
+    except ImportError:
+        raise ValueError(
+            "backend 'ray' needs Ray Tune: pip install 'midair-fatigue[cluster]', "
+            "or use backend 'local'"
+        ) from None
+    import logging
+
+    if address is not None:
+        _check_reachable(address)
+    owner = not ray.is_initialized()
+    if owner:
+        options: dict[str, Any] = {
+            "include_dashboard": False,
+            "log_to_driver": False,
+            "logging_level": logging.WARNING,
+        }
+        if address is None:
+            # Points exchange only small results: a small object store is plenty.
+            options |= {"num_cpus": num_cpus, "object_store_memory": 256 * 2**20}
+        local = _loopback_only(ray) if address is None else contextlib.nullcontext()
+        try:
+            with local:
+                ray.init(address=address, **options)
+        # Ray raises a bare Exception when its node does not come up in time (an overloaded
+        # machine): one line for the user as for its other errors.
+        except Exception as error:
+            where = address or "a local instance"
+            raise ValueError(f"cannot start Ray on {where}: {error}") from None
+    try:
+        yield
+    finally:
+        if owner:
+            ray.shutdown()
 
 
 @contextlib.contextmanager
@@ -481,16 +461,14 @@ def _loopback_only(ray: Any):
 
 @contextlib.contextmanager
 def _stop_on_signals():
-    """Turn SIGTERM and SIGHUP into KeyboardInterrupt while the sweep runs.
+    """Turn SIGTERM and SIGHUP into SIGINT while the sweep runs: they stop it as Ctrl-C does.
 
-    So that ``kill`` (or a closed terminal) cancels the running points and shuts the local Ray
-    instance down as Ctrl-C does, instead of leaving its processes behind. SIGKILL cannot be
-    caught: then Ray's own fate sharing stops its GCS and raylet at once and the running
-    workers within seconds, but its dashboard and runtime-environment agents notice only
-    after a minute or two (96 s, measured once on the 2-core development machine) and then
-    exit by themselves.
+    During ``Tuner.fit`` Tune's own SIGINT handler saves the experiment and stops the trials;
+    outside it, SIGINT raises KeyboardInterrupt. Either way the local Ray instance is shut down
+    instead of being left behind. SIGKILL cannot be caught: then Ray's fate sharing stops its
+    GCS and raylet at once and its workers within seconds; its agents notice after a minute or
+    two and exit by themselves.
     """
-    import signal
     import threading
 
     if threading.current_thread() is not threading.main_thread():
@@ -498,7 +476,7 @@ def _stop_on_signals():
         return
 
     def interrupt(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt(signal.Signals(signum).name)
+        os.kill(os.getpid(), signal.SIGINT)
 
     previous = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
     try:
@@ -522,6 +500,80 @@ def _check_reachable(address: str, timeout: float = 5.0) -> None:
 
 
 # ----------------------------------------------------------------------------------------------
+# Tune's experiment: restored only when this user started it here
+# ----------------------------------------------------------------------------------------------
+def _trust_dir() -> Path:
+    """Where the ids of the experiments this user started are recorded (outside any ``out``)."""
+    state = os.environ.get("XDG_STATE_HOME") or Path.home() / ".local" / "state"
+    return Path(state) / "midair-fatigue" / "sweeps"
+
+
+def _experiment(out: Path) -> dict | None:
+    """``<out>/tune/sweep.json`` (id, configuration, points) and whether it is trusted, or None."""
+    try:
+        manifest = json.loads((out / "tune" / f"{EXPERIMENT}.json").read_text())
+        ident = manifest["id"]
+        if not (manifest["format"] == EXPERIMENT_FORMAT and len(ident) == 32 and ident.isalnum()):
+            return None
+    except (OSError, UnicodeDecodeError, ValueError, TypeError, KeyError, AttributeError):
+        return None
+    try:
+        trusted = (_trust_dir() / ident).read_text() == str(out)
+    except (OSError, UnicodeDecodeError):
+        trusted = False
+    return manifest | {"trusted": trusted}
+
+
+def _new_experiment(out: Path, config: SweepConfig, todo: list[SweepPoint]) -> None:
+    """Delete the experiment in `out` (unread), record a new one's id here and in `out`."""
+    old = _experiment(out)
+    shutil.rmtree(out / "tune" / EXPERIMENT, ignore_errors=True)
+    if old is not None:
+        (_trust_dir() / old["id"]).unlink(missing_ok=True)
+    ident = secrets.token_hex(16)
+    _trust_dir().mkdir(mode=0o700, parents=True, exist_ok=True)
+    write_text(_trust_dir() / ident, str(out))
+    manifest = {"format": EXPERIMENT_FORMAT, "id": ident, "config": config.fingerprint()}
+    manifest["points"] = [p.key for p in todo]
+    write_text(out / "tune" / f"{EXPERIMENT}.json", json.dumps(manifest, indent=2) + "\n")
+
+
+def _tuner(out, config, todo, point_fn, run, *, cpus_per_point, retries, progress):
+    """A Tuner for the points `todo`: Tune's interrupted experiment restored, or a new one."""
+    from ray import tune
+
+    trainable = tune.with_resources(
+        tune.with_parameters(_trial, point_fn=point_fn, config=config, out=str(out), run=run),
+        {"cpu": cpus_per_point},
+    )
+    path = out / "tune" / EXPERIMENT
+    manifest = _experiment(out)
+    if (
+        manifest is not None
+        and manifest["trusted"]
+        and manifest.get("config") == config.fingerprint()
+        and {p.key for p in todo} <= set(manifest.get("points", ()))
+        and tune.Tuner.can_restore(path)
+    ):
+        # Finished trials keep their results; unfinished and failed ones run again.
+        return tune.Tuner.restore(str(path), trainable, restart_errored=True)
+    _new_experiment(out, config, todo)
+    return tune.Tuner(
+        trainable,
+        param_space={
+            "point": tune.grid_search([{"effort": p.effort, "tau_f": p.tau_f} for p in todo])
+        },
+        tune_config=tune.TuneConfig(trial_dirname_creator=_trial_dirname),
+        run_config=tune.RunConfig(
+            name=EXPERIMENT,
+            storage_path=str(out / "tune"),
+            failure_config=tune.FailureConfig(max_failures=retries),
+            verbose=1 if progress else 0,
+        ),
+    )
+
+
+# ----------------------------------------------------------------------------------------------
 # The sweep
 # ----------------------------------------------------------------------------------------------
 @dataclass
@@ -535,9 +587,10 @@ class SweepResult:
     trained : list of SweepPoint
         Points finished by this run (in grid order, as all lists here).
     skipped : list of SweepPoint
-        Points found finished in ``out`` and not run again.
+        Points found finished and not run again: in ``out``'s point records, or finished
+        trials of the interrupted experiment this run restored.
     failed : dict
-        ``{point: message}`` of the points that failed both attempts.
+        ``{point: message}`` of the points that failed on every attempt.
     not_started : list of SweepPoint
         Points left for a later run by ``max_points``.
     csv, figure : pathlib.Path or None
@@ -622,16 +675,16 @@ def run_sweep(
     efforts : sequence of str
         Effort models, a subset of :data:`EFFORTS`.
     out : path-like
-        Output folder: ``points/``, ``runs/``, ``sweep.csv``, ``sweep.png``.
+        Output folder: ``points/``, ``runs/``, ``tune/``, ``sweep.csv``, ``sweep.png``.
     config : SweepConfig, optional
         Training and evaluation settings shared by the points (default ``SweepConfig()``).
     backend : {"ray", "local"}
-        ``"ray"``: Ray tasks, on a local instance or the cluster at `address` (an instance
-        already started with ``ray.init`` is used as it is); ``"local"``: one point after the
-        other in this process.
+        ``"ray"``: one Ray Tune trial per point, on a local instance or the cluster at
+        `address` (an instance already started with ``ray.init`` is used as it is);
+        ``"local"``: one point after the other in this process, without Ray.
     address : str, optional
-        Address of a running Ray cluster (``"auto"``, ``"ray://host:10001"``, ...). The workers
-        must be able to import this package; their run folders are copied back into `out`.
+        Address of a running Ray cluster (``"auto"``, ``"ray://host:10001"``, ...). Its nodes
+        must be able to import this package and to write into `out` (a shared file system).
     num_cpus : int, optional
         CPUs of a local Ray instance (default: all).
     cpus_per_point : float
@@ -639,12 +692,13 @@ def run_sweep(
     max_points : int, optional
         Start at most this many points in this run; the rest wait for a later run.
     retries : int
-        Attempts after a point's first failure.
+        Attempts after a point's first failure (Tune's ``FailureConfig(max_failures)``).
     progress : bool
-        Show a progress bar (points done, running, failed) on stderr.
+        Show progress: Tune's status table, or a line per point (backend ``"local"``).
     point_fn : callable, optional
         ``point_fn(point, config, run_dir) -> record`` run per point (default
-        :func:`run_point`); a record needs at least ``overall``.
+        :func:`run_point`); a record needs at least ``overall`` with every measure, and JSON
+        values only.
 
     Returns
     -------
@@ -655,6 +709,9 @@ def run_sweep(
     ValueError
         On a bad grid, an unknown effort or backend, `out` holding points of another
         configuration, or Ray missing or not starting.
+    KeyboardInterrupt
+        When Ctrl-C, SIGTERM or SIGHUP stopped the sweep (after the finished points and the
+        CSV are written).
     """
     points = _points(efforts, tau_f)
     config = SweepConfig() if config is None else config
@@ -670,20 +727,19 @@ def run_sweep(
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} is a file, not a folder; name a folder for the sweep")
     # A sweep folder may come from elsewhere: a link inside it would lead the points' writes
-    # (and the removal of a stale run) out of it.
+    # (and the removal of a stale run or experiment) out of it.
     link = next((p for p in out.rglob("*") if p.is_symlink()), None) if out.is_dir() else None
     if link is not None:
         raise ValueError(
             f"--out {out} holds a symbolic link ({link.relative_to(out)}); a sweep writes only "
             "inside its folder, so links in it are refused"
         )
-    points_dir = out / "points"
     fingerprint = config.fingerprint()
     _remove_stale_temporaries(out)
 
     records: dict[SweepPoint, dict] = {}
     for point in points:
-        record = _read_point(points_dir / f"{point.key}.json")
+        record = _read_point(out / "points" / f"{point.key}.json")
         if record is None:
             continue
         if record["config"] != fingerprint:
@@ -698,113 +754,87 @@ def run_sweep(
     if max_points is not None:
         todo, result.not_started = todo[:max_points], todo[max_points:]
 
+    interrupted: list[SweepPoint] = []  # by Ctrl-C, SIGTERM or SIGHUP: Tune stopped its trials
     if todo:
-        with _stop_on_signals():  # kill and hang-up stop the points and Ray as Ctrl-C does
-            _execute(
-                todo,
-                config,
-                out,
-                backend,
-                address,
-                num_cpus,
-                cpus_per_point,
-                retries,
-                progress,
-                point_fn,
-                records,
-                result,
-            )
+        with _stop_on_signals():
+            if backend == "ray":
+                with _ray(address, num_cpus):
+                    outcomes = _run_tune(
+                        out, config, todo, point_fn, cpus_per_point, retries, progress
+                    )
+            else:
+                outcomes = _run_local(config, out, todo, point_fn, retries, progress)
+        for point in todo:  # a restored experiment may hold points recorded since
+            record, message, earlier = outcomes.get(point, (None, None, False))
+            if record is not None:
+                records[point] = _save_point(out, point, record, config)
+                (result.skipped if earlier else result.trained).append(point)
+            elif message is not None:
+                result.failed[point] = message
+            else:
+                interrupted.append(point)
 
-    order = {p: k for k, p in enumerate(points)}  # points finish in any order: report grid order
-    result.trained.sort(key=order.get)
-    result.failed = dict(sorted(result.failed.items(), key=lambda item: order[item[0]]))
+    order = {p: k for k, p in enumerate(points)}  # report in grid order
+    for found in (result.trained, result.skipped, result.not_started):
+        found.sort(key=order.get)
     result.rows = _rows([records[p] for p in points if p in records])
     if result.rows:
         result.csv = _write_rows(out / "sweep.csv", result.rows)
         result.figure = plot_sweep(result.rows, out / "sweep.png", title=_title(config))
+    if interrupted:
+        print(
+            f"interrupted: {len(records)} finished points are saved in {out}; rerun the same "
+            "command to continue",
+            file=sys.stderr,
+        )
+        raise KeyboardInterrupt
     return result
 
 
-def _execute(
-    todo,
-    config,
-    out,
-    backend,
-    address,
-    num_cpus,
-    cpus_per_point,
-    retries,
-    progress,
-    point_fn,
-    records,
-    result,
-) -> None:
-    from tqdm import tqdm
+#: What a run says of a point: its record (None if none), its error message (None if none), and
+#: whether an earlier run had finished it (a trial of a restored experiment).
+Outcome = tuple[dict | None, str | None, bool]
 
-    from rl.progress import progress_bar
 
-    if backend == "ray":
-        executor = _RayExecutor(point_fn, address=address, num_cpus=num_cpus, cpus=cpus_per_point)
-    else:
-        executor = _LocalExecutor(point_fn)
-    pending = collections.deque((p, 1) for p in todo)
-    running: dict[SweepPoint, int] = {}
-    # A tqdm bar on a terminal, a few plain lines in a log (rl.progress).
-    bar = progress_bar(
-        total=len(todo), desc="sweep", unit="point", disable=not progress, dynamic_ncols=True
-    )
+def _run_tune(out, config, todo, point_fn, cpus_per_point, retries, progress) -> dict:
+    run = secrets.token_hex(8)
+    tuner = _tuner(
+        out, config, todo, point_fn, run,
+        cpus_per_point=cpus_per_point, retries=retries, progress=progress,
+    )  # fmt: skip
+    outcomes: dict[SweepPoint, Outcome] = {}
+    for trial in tuner.fit():
+        point = SweepPoint(**trial.config["point"])
+        metrics = trial.metrics or {}
+        if trial.error is not None:
+            log = Path(trial.path) / "error.txt"
+            outcomes[point] = (None, f"{_error_text(trial.error)} (log: {log})", False)
+        elif "record" in metrics:
+            record = json.loads(metrics["record"])
+            outcomes[point] = (record, None, metrics.get("run") != run)
+        else:  # stopped by an interruption before it finished
+            outcomes[point] = (None, None, False)
+    return outcomes
 
-    def show() -> None:
-        bar.set_postfix(running=len(running), failed=len(result.failed), refresh=True)
 
-    def say(message: str) -> None:
-        if progress:
-            tqdm.write(message, file=sys.stderr)  # above a terminal's bar; a line otherwise
-
-    try:
-        while pending or running:
-            while pending and len(running) < executor.capacity():
-                point, attempt = pending.popleft()
-                running[point] = attempt
-                executor.submit(point, point, config, str(out / "runs" / point.key))
-            show()
-            for point, record, error in executor.wait():
-                attempt = running.pop(point)
-                if error is None:
-                    try:
-                        records[point] = _save_point(out, point, record, config)
-                    except Exception as save_error:  # a malformed record is the point's failure
-                        error = save_error
-                if error is None:
-                    (out / "failed" / f"{point.key}.log").unlink(missing_ok=True)
-                    result.trained.append(point)
-                    bar.update(1)
-                    say(f"done {point}: {_summary_text(records[point])}")
-                    continue
-                message = _error_text(error)
-                _write_failure(out, point, attempt, error)
-                if attempt <= retries:
-                    say(f"failed {point} (attempt {attempt} of {retries + 1}): {message}; retrying")
-                    pending.append((point, attempt + 1))
-                else:
-                    say(
-                        f"failed {point} (attempt {attempt} of {retries + 1}): {message}; giving up"
+def _run_local(config, out, todo, point_fn, retries, progress) -> dict:
+    """The points one after the other in this process, each tried ``1 + retries`` times."""
+    outcomes: dict[SweepPoint, Outcome] = {}
+    for point in todo:
+        for attempt in range(1, retries + 2):
+            try:
+                record = _checked_record(point_fn(point, config, str(out / "runs" / point.key)))
+                outcomes[point] = (json.loads(json.dumps(record)), None, False)
+                break
+            except Exception as error:  # a point's failure; the others go on
+                outcomes[point] = (None, _error_text(error), False)
+                if progress:
+                    print(
+                        f"failed {point} (attempt {attempt}): {_error_text(error)}", file=sys.stderr
                     )
-                    result.failed[point] = message
-                    bar.update(1)
-            show()
-    except KeyboardInterrupt:
-        executor.cancel()
-        bar.close()
-        print(
-            f"interrupted: the {len(records)} finished points are saved in {out / 'points'}; "
-            "rerun the same command to continue",
-            file=sys.stderr,
-        )
-        raise
-    finally:
-        bar.close()
-        executor.close()
+        if progress and outcomes[point][0] is not None:
+            print(f"done {point}: {_summary_text(outcomes[point][0])}", file=sys.stderr)
+    return outcomes
 
 
 def _remove_stale_temporaries(out: Path) -> None:
@@ -817,54 +847,20 @@ def _remove_stale_temporaries(out: Path) -> None:
 
     remove_stale_temporaries(out, ("sweep.csv", "sweep.png"))
     remove_stale_temporaries(out / "points", ("*.json",))
+    remove_stale_temporaries(out / "tune", (f"{EXPERIMENT}.json",))
 
 
 def _save_point(out: Path, point: SweepPoint, record: dict, config: SweepConfig) -> dict:
-    """Copy back the run files a remote worker sent, then write the point's JSON atomically.
-
-    Only the files of :data:`RUN_FILES` are written, into the point's own run folder (its name
-    is the validated point key): a worker's record cannot name a path outside `out`.
-    """
-    record = dict(record)
-    files = record.pop("files", None) or {}
-    run_dir = out / "runs" / point.key
-    if not isinstance(files, dict):
-        raise ValueError("the point's record has 'files' that are not a dict of file contents")
-    for name, data in files.items():
-        if name not in RUN_FILES or not isinstance(data, bytes):
-            raise ValueError(
-                f"the point's record sends a file {name!r}; only the bytes of "
-                f"{', '.join(RUN_FILES)} are accepted"
-            )
-        target = run_dir / name
-        if not target.is_file():  # a worker on another machine: its folder is not ours
-            with atomic_path(target) as tmp:
-                tmp.write_bytes(data)
-    (run_dir / "checkpoint.pt").unlink(missing_ok=True)  # the policy is all a finished point needs
-    overall = record["overall"]
-    missing = [m for m in (*MEASURES, "naturalness") if m not in overall]
-    if missing:
-        raise ValueError(f"the point's record lacks the measures {', '.join(missing)}")
-    record |= {
+    """Write the point's record as ``<out>/points/<key>.json``, atomically."""
+    record = _checked_record(dict(record)) | {
         "format": POINT_FORMAT,
         "effort": point.effort,
         "tau_f": point.tau_f,
         "config": config.fingerprint(),
         "saved": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    path = out / "points" / f"{point.key}.json"
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(record, indent=2) + "\n")
+    write_text(out / "points" / f"{point.key}.json", json.dumps(record, indent=2) + "\n")
     return record
-
-
-def _write_failure(out: Path, point: SweepPoint, attempt: int, error: BaseException) -> None:
-    """Append the full error (with the worker's traceback) to ``<out>/failed/<key>.log``."""
-    path = out / "failed" / f"{point.key}.log"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = "".join(traceback.format_exception(type(error), error, error.__traceback__))
-    with path.open("a") as f:
-        f.write(f"--- {point}, attempt {attempt}, {time.strftime('%Y-%m-%d %H:%M:%S')}\n{text}\n")
 
 
 def _difference(saved: dict, given: dict, prefix: str = "") -> str:
@@ -882,7 +878,7 @@ def _difference(saved: dict, given: dict, prefix: str = "") -> str:
 def _error_text(error: BaseException) -> str:
     cause = getattr(error, "cause", None)  # RayTaskError carries the point's own exception
     error = cause if isinstance(cause, BaseException) else error
-    # Ray's own errors (a crashed worker, ...) append a traceback: the log file has it.
+    # Ray's own errors (a crashed worker, ...) append a traceback: Tune's error.txt has it.
     text = " ".join(str(error).split(" traceback: ")[0].split()) or "no message"
     return f"{type(error).__name__}: {text}"[:500]
 
@@ -1129,13 +1125,14 @@ def add_parser(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "sweep",
         help="retrain per tau_F and effort model; naturalness vs accuracy (Fig. 5.3)",
         description=(
-            "Train and evaluate one PPO agent per (effort model, tau_F) on Ray; finished points "
-            "are kept in --out and a rerun continues where the last one stopped. Writes "
-            "sweep.csv and sweep.png into --out. Exit status 1 if some point failed twice. "
-            "The files in --out are read as data: point records as JSON, checkpoints with "
-            "weights only (never pickled code), so a sweep folder from elsewhere is safe to "
-            "continue; every write stays inside --out. A local Ray instance listens on "
-            "127.0.0.1 only; kill (SIGTERM) or hang-up stop it as Ctrl-C does."
+            "Train and evaluate one PPO agent per (effort model, tau_F), one Ray Tune trial "
+            "each; finished points are kept in --out and a rerun continues where the last one "
+            "stopped. Writes sweep.csv and sweep.png into --out. Exit status 1 if some point "
+            "failed on every attempt. The files in --out are read as data: point records as "
+            "JSON, checkpoints with weights only (never pickled code); Tune's pickled state is "
+            "restored only where this user started it, so a sweep folder from elsewhere is "
+            "safe to continue; every write stays inside --out. A local Ray instance listens "
+            "on 127.0.0.1 only; kill (SIGTERM) or hang-up stop it as Ctrl-C does."
         ),
     )
     p.add_argument(
@@ -1167,7 +1164,7 @@ def add_parser(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
     train.add_argument("--seed", type=int, help="training seed (the same for every point)")
     train.add_argument(
         "--settings",
-        type=_json_object,
+        type=json_object,
         metavar="JSON",
         help="other PPOSettings fields, e.g. '{\"num_envs\": 8}'",
     )
@@ -1185,7 +1182,7 @@ def add_parser(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--backend",
         choices=("ray", "local"),
         default="ray",
-        help="ray (default) or local: one point after the other, no Ray",
+        help="ray (default): Ray Tune; local: one point after the other, no Ray",
     )
     run.add_argument(
         "--address",
@@ -1198,19 +1195,8 @@ def add_parser(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return p
 
 
-def _json_object(text: str) -> dict:
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise argparse.ArgumentTypeError(f"not JSON: {error}") from None
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError("must be a JSON object")
-    return value
-
-
 def _main(args: argparse.Namespace) -> int:
     from rl import PPOSettings
-    from validation.cli import UsageError
 
     try:
         taus = tau_grid(*args.tau_grid) if args.tau_grid else (args.tau_f or THESIS_TAU_F)

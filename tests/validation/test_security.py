@@ -151,23 +151,25 @@ def test_sweep_point_record_without_config(tmp_path, capsys):
     assert "3cc-r_tau0.1.json is damaged" in err and "'config'" in err and "delete it" in err
 
 
-def _escaping_point(point, config, run_dir):
+def _fake_point(point, config, run_dir):
     measures = dict.fromkeys(MEASURES, 0.5)
-    record = {"overall": {**measures, "naturalness": 2.0, "n_agents": 1}}
-    return record | {"files": {"../../escaped.txt": b"outside", "policy.pt": b"x"}}
+    return {"overall": {**measures, "naturalness": 2.0, "n_agents": 1}}
 
 
-def test_a_worker_record_cannot_write_outside_out(tmp_path):
+def _incomplete_point(point, config, run_dir):
+    return {"overall": {"distance": 0.1}, "files": {"../../escaped.txt": "outside"}}
+
+
+def test_a_point_record_is_data_and_an_incomplete_one_fails_its_point(tmp_path):
+    # Trials write their run folders themselves, inside --out; what a record carries back is
+    # only data for the point's JSON (no file shipped back, so no path to follow).
     out = tmp_path / "a" / "sweep"
     result = run_sweep(
-        (0.1,), ("3cc-r",), out=out, backend="local", progress=False, point_fn=_escaping_point
+        (0.1,), ("3cc-r",), out=out, backend="local", progress=False, point_fn=_incomplete_point
     )
-    assert list(result.failed.values()) == [
-        "ValueError: the point's record sends a file '../../escaped.txt'; only the bytes of "
-        "settings.json, run.json, metrics.csv, learning_curve.png, policy.pt are accepted"
-    ]
-    written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
-    assert all(name.startswith(f"a{os.sep}sweep{os.sep}failed") for name in written), written
+    [message] = result.failed.values()
+    assert message.startswith("ValueError: the point's record lacks the measures time_to_reach")
+    assert not [p for p in tmp_path.rglob("*") if p.is_file()]
 
 
 def test_stale_temporaries_of_the_sweep_are_removed_at_start(tmp_path):
@@ -179,7 +181,7 @@ def test_stale_temporaries_of_the_sweep_are_removed_at_start(tmp_path):
     kept.write_text("mine")
     run_sweep(
         (0.1,), ("3cc-r",), out=tmp_path, backend="local", progress=False, max_points=1,
-        point_fn=_escaping_point,
+        point_fn=_fake_point,
     )  # fmt: skip
     assert not any(p.exists() for p in stale) and kept.exists()
 

@@ -1,7 +1,7 @@
 """The tau_F sweep: grid, Pareto front, results, resume after a kill, retries, bad input.
 
 A tiny configuration (two PPO updates, a 0.5 s control period, one agent per zone) keeps each
-point to a few seconds; the sweep runs on a local Ray instance with two CPUs.
+point to a few seconds; the sweep runs as Ray Tune trials on a local Ray instance with two CPUs.
 """
 
 import glob
@@ -71,6 +71,15 @@ def absolute_results(rows):
     the reference's points normalises differently; its rest_speed is absolute."""
     relative = {"v_A", "naturalness", "v_max"}
     return [{k: v for k, v in row.items() if k not in relative} for row in results(rows)]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def own_trust_records(tmp_path_factory):
+    # The ids of the Tune experiments a sweep started (and so may restore), recorded outside
+    # --out: the tests' own, not the user's; the killed driver below inherits the variable.
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XDG_STATE_HOME", str(tmp_path_factory.mktemp("state")))
+        yield
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -171,6 +180,7 @@ def test_sweep_writes_csv_and_figure_of_independently_evaluated_points(reference
         assert settings["env_kwargs"] == {"dt": 0.5, "effort": row["effort"], "tau_f": 0.1}
         assert settings["torch_threads"] == 1
         assert not (run_dir / "checkpoint.pt").exists()
+        assert (out / "tune" / "sweep" / point.key / "result.json").is_file()  # Tune's trial
         # The same measures straight from the trained policy, without the sweep.
         env_kwargs = settings["env_kwargs"]
         # v_A is normalised by the largest resting speed over the whole sweep (thesis eq. 5.6).
@@ -195,42 +205,46 @@ def test_local_backend_gives_the_same_points_as_ray(reference, tmp_path):
     assert absolute_results(local.rows) == absolute_results(reference.rows[:1])
 
 
-def test_resume_after_kill_does_not_retrain_and_gives_identical_results(
+def test_resume_after_kill_does_not_rerun_finished_points_and_gives_identical_results(
     reference, ray_local, tmp_path
 ):
     out = tmp_path / "sweep"
     command = [sys.executable, "-m", "validation", "sweep", "--out", str(out), *CLI_TINY]
-    # One CPU: the points run one after the other, and the kill comes after the first.
-    # CLI_TINY checkpoints every update: the kill may also cut the second point's training.
+    # One CPU: the points run one after the other, and the kill comes when the second starts,
+    # so after the first finished. Tune saves its experiment at every step here (by default
+    # at most every 10 s). CLI_TINY checkpoints every update: the kill may also cut the second
+    # point's training.
     process = subprocess.Popen(
         [*command, "--num-cpus", "1", "--quiet"],
         start_new_session=True,  # its own process group: the kill reaches Ray's processes too
+        env={**os.environ, "TUNE_GLOBAL_CHECKPOINT_S": "0"},
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
     )
     try:
-        deadline = time.monotonic() + 120
-        while not glob.glob(str(out / "points" / "*.json")):
+        deadline = time.monotonic() + 600
+        while len(glob.glob(str(out / "runs" / "*" / "settings.json"))) < 2:
             assert process.poll() is None, process.stderr.read().decode()
-            assert time.monotonic() < deadline, "no point finished in 120 s"
+            assert time.monotonic() < deadline, "the second point did not start in 600 s"
             time.sleep(0.05)
     finally:
         os.killpg(process.pid, signal.SIGKILL)
         process.wait()
         process.stderr.close()
     assert process.returncode == -signal.SIGKILL
-    first = Path(glob.glob(str(out / "points" / "*.json"))[0])
-    first_key = first.stem
-    before = {
-        path: (path.read_bytes(), path.stat().st_mtime_ns)
-        for path in [first, *sorted((out / "runs" / first_key).iterdir())]
-    }
+    assert not (out / "points").exists()  # the records come from Tune's results, at the end
+    finished = [Path(p).parent for p in glob.glob(str(out / "runs" / "*" / "policy.pt"))]
+    assert len(finished) == 1
+    first_key = finished[0].name
+    before = {path: (path.read_bytes(), path.stat().st_mtime_ns) for path in finished[0].iterdir()}
     resumed = run_sweep(TAUS, EFFORTS, out=out, config=CONFIG, progress=False)
+    # Tune restored the experiment: the finished trial kept its result and did not run again
+    # (not even its evaluation), the other ran.
     assert [p.key for p in resumed.skipped] == [first_key]
     assert [p.key for p in resumed.trained] == sorted(
         {"3cc-r_tau0.1", "instantaneous_tau0.1"} - {first_key}
     )
-    for path, (data, mtime) in before.items():  # the first point was neither retrained nor saved
+    for path, (data, mtime) in before.items():  # its run folder untouched
         assert path.read_bytes() == data and path.stat().st_mtime_ns == mtime, path
     assert results(resumed.rows) == results(reference.rows)
     assert results(read_sweep_csv(resumed.csv)) == results(reference.rows)
@@ -278,13 +292,22 @@ def test_a_failed_point_is_retried_once_and_reported(ray_local, tmp_path):
         "instantaneous_tau0.1.attempt2",
     ]
     assert [p.key for p in result.trained] == ["3cc-r_tau0.1"]
-    assert {p.key: m for p, m in result.failed.items()} == {
-        "instantaneous_tau0.1": "RuntimeError: boom 2"
-    }
+    assert list(result.failed) == [SweepPoint("instantaneous", 0.1)]
+    log = tmp_path / "tune" / "sweep" / "instantaneous_tau0.1" / "error.txt"  # Tune's
+    assert list(result.failed.values()) == [f"RuntimeError: boom 2 (log: {log})"]
+    assert "boom 2" in log.read_text()
     assert [row["effort"] for row in read_sweep_csv(result.csv)] == ["3cc-r"]
-    log = (tmp_path / "failed" / "instantaneous_tau0.1.log").read_text()
-    assert "boom 1" in log and "boom 2" in log
-    assert not (tmp_path / "failed" / "3cc-r_tau0.1.log").exists()  # it succeeded in the end
+    assert not (tmp_path / "tune" / "sweep" / "3cc-r_tau0.1" / "error.txt").exists()
+    # A rerun tries the failed point again (Tune restores the experiment, errored trials anew).
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    try:
+        again = run_sweep(
+            TAUS, EFFORTS, out=tmp_path, config=CONFIG, progress=False, point_fn=flaky_point
+        )
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert [p.key for p in again.skipped] == ["3cc-r_tau0.1"] and not again.trained
+    assert len(list((tmp_path / "runs").glob("instantaneous_tau0.1.attempt*"))) == 4
 
 
 def test_cli_reports_points_that_fail_and_exits_1(ray_local, tmp_path, capsys):
@@ -407,3 +430,41 @@ def test_pareto_flags_per_effort_model_and_max_points(tmp_path):
         ("instantaneous", 0.3): (True, True),
     }
     assert [(r["naturalness"], r["distance"]) for r in rows] == [v[:2] for v in FAKE.values()]
+
+
+class _Payload:
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def test_a_tune_experiment_this_user_did_not_start_here_is_not_restored(ray_local, tmp_path):
+    # Tune's experiment state is pickled: restoring a crafted one would run its code. This one
+    # claims the configuration and points of the sweep, but no record outside --out names it.
+    import pickle
+
+    out, marker = tmp_path / "sweep", tmp_path / "payload-ran"
+    (out / "tune" / "sweep").mkdir(parents=True)
+    manifest = {
+        "format": "validation.sweep.experiment/1",
+        "id": "0123456789abcdef0123456789abcdef",
+        "config": CONFIG.fingerprint(),
+        "points": ["3cc-r_tau0.1"],
+    }
+    (out / "tune" / "sweep.json").write_text(json.dumps(manifest))
+    for name in ("tuner.pkl", "trainable.pkl", "experiment_state-2026-01-01_00-00-00.json"):
+        (out / "tune" / "sweep" / name).write_bytes(pickle.dumps(_Payload(marker)))
+    cloudpickle = ray_local.cloudpickle
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    try:
+        result = run_sweep(
+            TAUS, ["3cc-r"], out=out, config=CONFIG, progress=False, point_fn=fake_point
+        )
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert not marker.exists()
+    assert [p.key for p in result.trained] == ["3cc-r_tau0.1"]
+    assert json.loads((out / "tune" / "sweep.json").read_text())["id"] != manifest["id"]
+    assert not (out / "tune" / "sweep" / "trainable.pkl").exists()  # the crafted one is gone
