@@ -64,7 +64,7 @@ from typing import Any
 
 import numpy as np
 
-from threecc.command_line import UsageError, json_object
+from threecc.command_line import UsageError, check_output_folder, json_object
 from threecc.files import atomic_path, save_figure, write_text
 from validation.metrics import NATURALNESS_TERMS, normalised_speed
 
@@ -563,7 +563,8 @@ def _tuner(out, config, todo, point_fn, run, *, cpus_per_point, retries, progres
         param_space={
             "point": tune.grid_search([{"effort": p.effort, "tau_f": p.tau_f} for p in todo])
         },
-        tune_config=tune.TuneConfig(trial_dirname_creator=_trial_dirname),
+        # A worker that finished its point takes the next one: no new process, no imports again.
+        tune_config=tune.TuneConfig(trial_dirname_creator=_trial_dirname, reuse_actors=True),
         run_config=tune.RunConfig(
             name=EXPERIMENT,
             storage_path=str(out / "tune"),
@@ -1198,6 +1199,7 @@ def add_parser(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def _main(args: argparse.Namespace) -> int:
     from rl import PPOSettings
 
+    check_output_folder(args.out)
     try:
         taus = tau_grid(*args.tau_grid) if args.tau_grid else (args.tau_f or THESIS_TAU_F)
         overrides = dict(args.settings or {})
