@@ -17,7 +17,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import threading
 import time
 from pathlib import Path
 
@@ -27,7 +26,14 @@ import torch
 from rl.policy import ActorCritic, Policy, _policy_payload
 from validation import cli
 from validation.protocol import SHIPPED_POLICY
-from validation.sweep import MAX_TAU_VALUES, MEASURES, SweepConfig, SweepPoint, run_sweep
+from validation.sweep import (
+    MAX_TAU_VALUES,
+    MEASURES,
+    SweepConfig,
+    SweepPoint,
+    _loopback_only,
+    run_sweep,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -254,49 +260,19 @@ def _is_loopback(address: str) -> bool:
     return ip.is_loopback
 
 
-def _sleeping_point(point, config, run_dir):
-    time.sleep(8.0)
-    measures = dict.fromkeys(MEASURES, 0.5)
-    return {"overall": {**measures, "naturalness": 2.0, "n_agents": 1}}
-
-
-@pytest.mark.skipif(shutil.which("ss") is None, reason="needs ss (iproute2)")
-def test_a_local_sweep_listens_on_loopback_only_and_leaves_no_ray_process(tmp_path):
+def test_the_single_machine_switch_is_set_only_while_a_local_instance_starts(monkeypatch):
+    # The switch that keeps a local Ray instance on 127.0.0.1 is inherited by the processes
+    # the instance starts, and the caller's environment is restored afterwards.
     ray = pytest.importorskip("ray")
-    if ray.is_initialized():
-        pytest.skip("a Ray instance of this process is running")
-    seen: list[tuple[str, str]] = []
-    processes: set[int] = set()
-    stop = threading.Event()
+    from ray._private import ray_constants
 
-    def watch():
-        while not stop.wait(0.5):
-            mine = _descendants(os.getpid())
-            processes.update(mine)
-            seen.extend(_listening(mine | {os.getpid()}))
-
-    watcher = threading.Thread(target=watch, daemon=True)
-    watcher.start()
-    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
-    try:
-        result = run_sweep(
-            (0.1,), ("3cc-r",), out=tmp_path, num_cpus=1, progress=False,
-            point_fn=_sleeping_point,
-        )  # fmt: skip
-    finally:
-        stop.set()
-        watcher.join()
-        ray.cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
-    assert [p.key for p in result.trained] == ["3cc-r_tau0.1"]
-    names = " ".join(owner for _, owner in seen)
-    assert "gcs_server" in names and "raylet" in names, seen  # the watch saw Ray's servers
-    outside = sorted({(a, o) for a, o in seen if not _is_loopback(a)})
-    assert not outside, outside
-    assert os.environ.get("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER") is None  # restored
-    deadline = time.monotonic() + 30.0
-    while time.monotonic() < deadline and _alive(processes):
-        time.sleep(0.5)
-    assert not _alive(processes), _alive(processes)
+    monkeypatch.delenv("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", raising=False)
+    constant = ray_constants.ENABLE_RAY_CLUSTER
+    with _loopback_only(ray):
+        assert os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] == "0"
+        assert ray_constants.ENABLE_RAY_CLUSTER is False
+    assert "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER" not in os.environ
+    assert ray_constants.ENABLE_RAY_CLUSTER == constant
 
 
 def _alive(pids: set[int]) -> set[int]:
@@ -327,25 +303,41 @@ _DRIVER = textwrap.dedent(
 
 
 @pytest.mark.skipif(shutil.which("ss") is None, reason="needs ss (iproute2)")
-def test_sigterm_of_a_sweep_driver_stops_its_ray_instance(tmp_path):
+def test_a_local_sweep_listens_on_loopback_only_and_sigterm_leaves_no_ray_process(tmp_path):
+    # One Ray start for both: the driver's instance is watched until its trial runs (Ray's
+    # servers, agents and the trial's worker are all up by then), then the driver is killed.
     pytest.importorskip("ray")
     started = tmp_path / "started"
     driver = subprocess.Popen(
         [sys.executable, "-c", _DRIVER, str(tmp_path / "out"), str(started)],
         cwd=REPO,
+        env={**os.environ, "XDG_STATE_HOME": str(tmp_path / "state")},  # not the user's
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
     )
+    seen: list[tuple[str, str]] = []
+    processes: set[int] = set()
+
+    def watch():
+        mine = _descendants(driver.pid)
+        processes.update(mine)
+        seen.extend(_listening(mine | {driver.pid}))
+
     try:
-        deadline = time.monotonic() + 120.0
+        deadline = time.monotonic() + 600.0
         while not started.exists() and time.monotonic() < deadline and driver.poll() is None:
+            watch()
             time.sleep(0.5)
         assert started.exists(), driver.stderr.read() if driver.poll() is not None else ""
-        processes = _descendants(driver.pid)
+        watch()
+        names = " ".join(owner for _, owner in seen)
+        assert "gcs_server" in names and "raylet" in names, seen  # the watch saw Ray's servers
+        outside = sorted({(a, o) for a, o in seen if not _is_loopback(a)})
+        assert not outside, outside
         driver.send_signal(signal.SIGTERM)
-        driver.wait(timeout=60)
-        deadline = time.monotonic() + 30.0
+        driver.wait(timeout=120)
+        deadline = time.monotonic() + 60.0
         while _alive(processes) and time.monotonic() < deadline:
             time.sleep(0.5)
         assert not _alive(processes), _alive(processes)

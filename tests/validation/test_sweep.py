@@ -1,7 +1,9 @@
 """The tau_F sweep: grid, Pareto front, results, resume after a kill, retries, bad input.
 
 A tiny configuration (two PPO updates, a 0.5 s control period, one agent per zone) keeps each
-point to a few seconds; the sweep runs as Ray Tune trials on a local Ray instance with two CPUs.
+point to a few seconds. The reference sweep runs locally (backend "local"); the Ray Tune tests
+share one local Ray instance with two CPUs (each start of Ray, and of each trial's worker, costs
+seconds of CPU), and train for real only where they compare with the reference.
 """
 
 import glob
@@ -11,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -26,12 +29,14 @@ from validation.sweep import (
     TIMING_COLUMNS,
     SweepConfig,
     SweepPoint,
+    _ray,
     pareto_front,
     read_sweep_csv,
     run_sweep,
     tau_grid,
 )
 
+REPO = Path(__file__).resolve().parents[2]
 TINY_OVERRIDES = {
     "env_kwargs": {"dt": 0.5},
     "num_envs": 2,
@@ -39,7 +44,8 @@ TINY_OVERRIDES = {
     "minibatch_size": 32,
     "update_epochs": 1,
 }
-TINY = PPOSettings(total_steps=128, seed=3, **TINY_OVERRIDES)
+TINY_SETTINGS = {"total_steps": 128, "seed": 3, **TINY_OVERRIDES}
+TINY = PPOSettings(**TINY_SETTINGS)
 CONFIG = SweepConfig(TINY, per_zone=1, checkpoint_every=1)
 TAUS, EFFORTS = (0.1,), ("3cc-r", "instantaneous")
 CLI_TINY = [
@@ -95,27 +101,25 @@ def one_torch_thread():
 
 @pytest.fixture(scope="module")
 def ray_local():
+    """The sweep's own local Ray instance (on loopback), started once for the module."""
     ray = pytest.importorskip("ray")
-    import logging
+    with _ray(None, 2):
+        yield ray
 
-    owner = not ray.is_initialized()
-    if owner:
-        ray.init(
-            num_cpus=2,
-            include_dashboard=False,
-            log_to_driver=False,
-            logging_level=logging.WARNING,
-            object_store_memory=256 * 2**20,
-        )
-    yield ray
-    if owner:
-        ray.shutdown()
+
+@pytest.fixture
+def by_value(ray_local):
+    """Ray's workers cannot import this module: its point functions travel by value."""
+    ray_local.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    yield
+    ray_local.cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
 
 
 @pytest.fixture(scope="module")
-def reference(ray_local, tmp_path_factory):
+def reference(tmp_path_factory):
+    """The miniature sweep, both points trained and evaluated in this process (no Ray)."""
     out = tmp_path_factory.mktemp("sweep")
-    return run_sweep(TAUS, EFFORTS, out=out, config=CONFIG, progress=False)
+    return run_sweep(TAUS, EFFORTS, out=out, config=CONFIG, backend="local", progress=False)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -165,7 +169,7 @@ def test_pareto_front_by_hand():
 
 
 # ----------------------------------------------------------------------------------------------
-# A sweep on Ray
+# The miniature sweep: its results, a killed driver resumed on Ray Tune, retries
 # ----------------------------------------------------------------------------------------------
 def test_sweep_writes_csv_and_figure_of_independently_evaluated_points(reference):
     out = reference.csv.parent
@@ -180,7 +184,6 @@ def test_sweep_writes_csv_and_figure_of_independently_evaluated_points(reference
         assert settings["env_kwargs"] == {"dt": 0.5, "effort": row["effort"], "tau_f": 0.1}
         assert settings["torch_threads"] == 1
         assert not (run_dir / "checkpoint.pt").exists()
-        assert (out / "tune" / "sweep" / point.key / "result.json").is_file()  # Tune's trial
         # The same measures straight from the trained policy, without the sweep.
         env_kwargs = settings["env_kwargs"]
         # v_A is normalised by the largest resting speed over the whole sweep (thesis eq. 5.6).
@@ -200,52 +203,82 @@ def test_sweep_writes_csv_and_figure_of_independently_evaluated_points(reference
         assert row["pareto_distance"] and row["pareto_time_to_reach"]
 
 
-def test_local_backend_gives_the_same_points_as_ray(reference, tmp_path):
-    local = run_sweep(TAUS, ["3cc-r"], out=tmp_path, config=CONFIG, backend="local", progress=False)
-    assert absolute_results(local.rows) == absolute_results(reference.rows[:1])
+# A driver of the miniature sweep on the tests' Ray instance, two CPUs per point so that the
+# points run one after the other: the first trains and is evaluated; the second waits for the
+# kill (its worker dies with the driver: Ray ends the actors of a finished job).
+_KILLED_DRIVER = textwrap.dedent(
+    """
+    import json, os, sys, time
+    from pathlib import Path
+    from rl import PPOSettings
+    from validation.sweep import SweepConfig, run_point, run_sweep
+
+    out, marks, address, settings = sys.argv[1:]
+
+    def point(point, config, run_dir, marks=Path(marks)):  # sys.argv is the worker's there
+        try:
+            os.close(os.open(marks / "first", os.O_CREAT | os.O_EXCL))
+        except FileExistsError:
+            (marks / "second").touch()
+            time.sleep(3600)
+        return run_point(point, config, run_dir)
+
+    config = SweepConfig(PPOSettings(**json.loads(settings)), per_zone=1, checkpoint_every=1)
+    run_sweep(
+        (0.1,), ("3cc-r", "instantaneous"), out=out, config=config, address=address,
+        cpus_per_point=2, progress=False, point_fn=point,
+    )
+    """
+)
 
 
-def test_resume_after_kill_does_not_rerun_finished_points_and_gives_identical_results(
+def test_resume_after_kill_does_not_rerun_finished_points_and_gives_the_local_results(
     reference, ray_local, tmp_path
 ):
-    out = tmp_path / "sweep"
-    command = [sys.executable, "-m", "validation", "sweep", "--out", str(out), *CLI_TINY]
-    # One CPU: the points run one after the other, and the kill comes when the second starts,
-    # so after the first finished. Tune saves its experiment at every step here (by default
-    # at most every 10 s). CLI_TINY checkpoints every update: the kill may also cut the second
-    # point's training.
-    process = subprocess.Popen(
-        [*command, "--num-cpus", "1", "--quiet"],
-        start_new_session=True,  # its own process group: the kill reaches Ray's processes too
-        env={**os.environ, "TUNE_GLOBAL_CHECKPOINT_S": "0"},
+    out, marks = tmp_path / "sweep", tmp_path / "marks"
+    marks.mkdir()
+    address = ray_local.get_runtime_context().gcs_address
+    settings = json.dumps(TINY_SETTINGS)
+    driver = subprocess.Popen(
+        [sys.executable, "-c", _KILLED_DRIVER, str(out), str(marks), address, settings],
+        cwd=REPO,
+        start_new_session=True,
+        # Tune saves its experiment at every step here (by default at most every 10 s). The
+        # tests' instance is in Ray's single-machine mode (on loopback), so its drivers too.
+        env={
+            **os.environ,
+            "TUNE_GLOBAL_CHECKPOINT_S": "0",
+            "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
+        },
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
     )
     try:
         deadline = time.monotonic() + 600
-        while len(glob.glob(str(out / "runs" / "*" / "settings.json"))) < 2:
-            assert process.poll() is None, process.stderr.read().decode()
+        while not (marks / "second").exists():
+            assert driver.poll() is None, driver.stderr.read().decode()
             assert time.monotonic() < deadline, "the second point did not start in 600 s"
             time.sleep(0.05)
     finally:
-        os.killpg(process.pid, signal.SIGKILL)
-        process.wait()
-        process.stderr.close()
-    assert process.returncode == -signal.SIGKILL
+        os.killpg(driver.pid, signal.SIGKILL)
+        driver.wait()
+        driver.stderr.close()
+    assert driver.returncode == -signal.SIGKILL
     assert not (out / "points").exists()  # the records come from Tune's results, at the end
-    finished = [Path(p).parent for p in glob.glob(str(out / "runs" / "*" / "policy.pt"))]
-    assert len(finished) == 1
-    first_key = finished[0].name
-    before = {path: (path.read_bytes(), path.stat().st_mtime_ns) for path in finished[0].iterdir()}
+    [first] = [Path(p).parent for p in glob.glob(str(out / "runs" / "*" / "policy.pt"))]
+    [second] = {"3cc-r_tau0.1", "instantaneous_tau0.1"} - {first.name}
+    assert not (out / "runs" / second).exists()  # it never started training
+    assert (out / "tune" / "sweep" / first.name / "result.json").is_file()  # Tune's trial
+    before = {path: (path.read_bytes(), path.stat().st_mtime_ns) for path in first.iterdir()}
+    # On Ray, with the sweep's own point function: the second point trains in a worker.
     resumed = run_sweep(TAUS, EFFORTS, out=out, config=CONFIG, progress=False)
     # Tune restored the experiment: the finished trial kept its result and did not run again
     # (not even its evaluation), the other ran.
-    assert [p.key for p in resumed.skipped] == [first_key]
-    assert [p.key for p in resumed.trained] == sorted(
-        {"3cc-r_tau0.1", "instantaneous_tau0.1"} - {first_key}
-    )
+    assert [p.key for p in resumed.skipped] == [first.name]
+    assert [p.key for p in resumed.trained] == [second]
     for path, (data, mtime) in before.items():  # its run folder untouched
         assert path.read_bytes() == data and path.stat().st_mtime_ns == mtime, path
+    # Trained and evaluated in Ray's workers or in this process: the same numbers.
     assert results(resumed.rows) == results(reference.rows)
     assert results(read_sweep_csv(resumed.csv)) == results(reference.rows)
 
@@ -263,57 +296,42 @@ def test_interrupted_training_continues_from_its_checkpoint(reference, tmp_path)
 
 
 def flaky_point(point, config, run_dir):
-    """3CC-r fails on its first attempt only; instantaneous always fails."""
+    """Fails on its first two attempts, succeeds on the third."""
     attempts = Path(run_dir).parent
     attempts.mkdir(parents=True, exist_ok=True)
     n = len(list(attempts.glob(f"{point.key}.attempt*"))) + 1
     (attempts / f"{point.key}.attempt{n}").touch()
-    if point.effort == "instantaneous" or n == 1:
+    if n <= 2:
         raise RuntimeError(f"boom {n}")
     measures = dict.fromkeys(MEASURES, 0.5)
     return {"overall": {**measures, "n_agents": 4, "naturalness": 2.0}}
 
 
-def test_a_failed_point_is_retried_once_and_reported(ray_local, tmp_path):
-    # The test module is not importable from Ray's workers: send the function by value.
-    cloudpickle = ray_local.cloudpickle
-    cloudpickle.register_pickle_by_value(sys.modules[__name__])
-    try:
-        result = run_sweep(
-            TAUS, EFFORTS, out=tmp_path, config=CONFIG, progress=False, point_fn=flaky_point
-        )
-    finally:
-        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
-    attempts = sorted(p.name for p in (tmp_path / "runs").glob("*.attempt*"))
-    assert attempts == [
+def test_a_failed_point_is_retried_once_reported_and_tried_again_by_a_rerun(by_value, tmp_path):
+    kwargs = {"out": tmp_path, "config": CONFIG, "progress": False, "point_fn": flaky_point}
+    result = run_sweep(TAUS, ["3cc-r"], **kwargs)
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == [
         "3cc-r_tau0.1.attempt1",
         "3cc-r_tau0.1.attempt2",
-        "instantaneous_tau0.1.attempt1",
-        "instantaneous_tau0.1.attempt2",
     ]
-    assert [p.key for p in result.trained] == ["3cc-r_tau0.1"]
-    assert list(result.failed) == [SweepPoint("instantaneous", 0.1)]
-    log = tmp_path / "tune" / "sweep" / "instantaneous_tau0.1" / "error.txt"  # Tune's
+    assert not result.trained and list(result.failed) == [SweepPoint("3cc-r", 0.1)]
+    log = tmp_path / "tune" / "sweep" / "3cc-r_tau0.1" / "error.txt"  # Tune's
     assert list(result.failed.values()) == [f"RuntimeError: boom 2 (log: {log})"]
     assert "boom 2" in log.read_text()
-    assert [row["effort"] for row in read_sweep_csv(result.csv)] == ["3cc-r"]
-    assert not (tmp_path / "tune" / "sweep" / "3cc-r_tau0.1" / "error.txt").exists()
+    assert result.csv is None and not (tmp_path / "sweep.csv").exists()
     # A rerun tries the failed point again (Tune restores the experiment, errored trials anew).
-    cloudpickle.register_pickle_by_value(sys.modules[__name__])
-    try:
-        again = run_sweep(
-            TAUS, EFFORTS, out=tmp_path, config=CONFIG, progress=False, point_fn=flaky_point
-        )
-    finally:
-        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
-    assert [p.key for p in again.skipped] == ["3cc-r_tau0.1"] and not again.trained
-    assert len(list((tmp_path / "runs").glob("instantaneous_tau0.1.attempt*"))) == 4
+    again = run_sweep(TAUS, ["3cc-r"], **kwargs)
+    assert [p.key for p in again.trained] == ["3cc-r_tau0.1"] and not again.failed
+    assert len(list((tmp_path / "runs").glob("3cc-r_tau0.1.attempt*"))) == 3
+    assert [row["naturalness"] for row in read_sweep_csv(again.csv)] == [2.0]
 
 
-def test_cli_reports_points_that_fail_and_exits_1(ray_local, tmp_path, capsys):
+def test_cli_reports_points_that_fail_and_exits_1(tmp_path, capsys):
     # A negative tau_P passes PPOSettings but fails when the environment is made: every point.
+    # (The report is the same for both backends; local needs no Ray.)
     settings = json.dumps({**TINY_OVERRIDES, "env_kwargs": {"dt": 0.5, "tau_p": -1.0}})
     argv = ["sweep", "--out", str(tmp_path), *CLI_TINY, "--settings", settings, "--quiet"]
+    argv += ["--backend", "local"]
     assert cli.main(argv) == 1
     captured = capsys.readouterr()
     assert "0 points trained, 0 already done, 2 failed" in captured.out
@@ -440,7 +458,7 @@ class _Payload:
         return (open, (self.marker, "w"))
 
 
-def test_a_tune_experiment_this_user_did_not_start_here_is_not_restored(ray_local, tmp_path):
+def test_a_tune_experiment_this_user_did_not_start_here_is_not_restored(by_value, tmp_path):
     # Tune's experiment state is pickled: restoring a crafted one would run its code. This one
     # claims the configuration and points of the sweep, but no record outside --out names it.
     import pickle
@@ -456,14 +474,7 @@ def test_a_tune_experiment_this_user_did_not_start_here_is_not_restored(ray_loca
     (out / "tune" / "sweep.json").write_text(json.dumps(manifest))
     for name in ("tuner.pkl", "trainable.pkl", "experiment_state-2026-01-01_00-00-00.json"):
         (out / "tune" / "sweep" / name).write_bytes(pickle.dumps(_Payload(marker)))
-    cloudpickle = ray_local.cloudpickle
-    cloudpickle.register_pickle_by_value(sys.modules[__name__])
-    try:
-        result = run_sweep(
-            TAUS, ["3cc-r"], out=out, config=CONFIG, progress=False, point_fn=fake_point
-        )
-    finally:
-        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    result = run_sweep(TAUS, ["3cc-r"], out=out, config=CONFIG, progress=False, point_fn=fake_point)
     assert not marker.exists()
     assert [p.key for p in result.trained] == ["3cc-r_tau0.1"]
     assert json.loads((out / "tune" / "sweep.json").read_text())["id"] != manifest["id"]
