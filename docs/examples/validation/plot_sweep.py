@@ -10,10 +10,13 @@ steps of 0.02, for both effort models (3CC-r fatigue and instantaneous torque), 
 each agent's median distance to the target and median time to reach it against its
 naturalness :math:`\\eta` (Fig. 5.3).
 
-:func:`validation.sweep.run_sweep` does this, one Ray task per point (``python -m
-validation sweep`` on the command line; ``--address`` sends the points to a cluster). Each
-finished point is saved at once under ``out/points/``, so an interrupted sweep continues
-where it stopped, and a point that fails is retried once and then reported.
+:func:`validation.sweep.run_sweep` does this on
+`Ray Tune <https://docs.ray.io/en/latest/tune/>`_, one trial per point (``python -m validation
+sweep`` on the command line; ``--address`` sends the points to a cluster). Tune retries a point
+that fails once, then it is reported; a sweep stopped or killed midway is continued by the same
+command, which restores Tune's experiment: the finished points are not run again, the others
+start again (a training from its checkpoint). Each finished point's record is kept under
+``out/points/``.
 
 Here first a sweep in miniature, run in this process (``backend="local"``) with a training
 budget of two PPO updates, to show the mechanics; then the figure of a real, reduced sweep of
