@@ -75,9 +75,13 @@ class PointingEnv(gym.Env):
 
     .. rubric:: Observation Space
 
-    ``Box(low, high, (26,), float32)``, thesis §4.4.1; world axes, values clipped to the
-    bounds (which the arm does not reach in normal use). The lower arm is the forearm with
-    the rigid hand.
+    ``Box(low, high, (26,), float32)`` for ``model="thesis"``, thesis §4.4.1; world axes,
+    values clipped to the bounds (which the arm does not reach in normal use). The lower arm
+    is the forearm with the rigid hand. After these 26 come, in this order: the four applied
+    joint torques (fractions of the MVTs, -1 to 1) with activation dynamics or a
+    torque-change cost (the human-like default: 30 in all), the selection flag (0 or 1)
+    with ``selection_bonus``, and the shown target's width (m, 0 to 2; 0 while resting) with
+    ``observe_width``.
 
     =====  ====================================================  ====  ===  =====
     Num    Observation                                           Min   Max  Unit
@@ -382,7 +386,7 @@ class PointingEnv(gym.Env):
 
         Returns
         -------
-        observation : ndarray, shape (26,), float32
+        observation : ndarray, shape ``observation_space.shape``, float32
         info : dict
             The episode's agent, zone, schedule and switch time, the initial fatigue,
             ``q``, ``v``, ``fingertip`` and the first target.
@@ -422,7 +426,7 @@ class PointingEnv(gym.Env):
 
         Returns
         -------
-        observation : ndarray, shape (26,), float32
+        observation : ndarray, shape ``observation_space.shape``, float32
             Showing the target of the next step.
         reward : float
         terminated : bool
