@@ -34,6 +34,7 @@ from rl._task import (
     Schedule,
     Zone,
     iso_sequence,
+    outside_reach,
     sample_periods,
     target_positions,
 )
@@ -444,8 +445,7 @@ class PointingCore:
         if given is not None:
             # A given zone without a lateral offset takes the trained one (a range's middle).
             lateral = 0.5 * (lateral[0] + lateral[1]) if isinstance(lateral, tuple) else lateral
-        nearest, furthest = arm_pkg.fingertip_distances(anthropometry)
-        nearest, reach = nearest + REACH_MARGIN, furthest - REACH_MARGIN
+        fingertip = arm_pkg.fingertip_distances(anthropometry)
         for _ in range(_REACH_TRIES):
             if given is None:
                 height = _draw(rng, self.zone_height)
@@ -466,14 +466,13 @@ class PointingCore:
                 else _check_number(width, "options['target_width'] (m)", 0, low_open=True)
             )
             positions = target_positions(zone, amplitude)
-            distance = np.linalg.norm(positions, axis=1)
-            fits = np.all(distance - 0.5 * width <= reach)
-            fits &= np.all(distance + 0.5 * width >= nearest)
-            if given is not None or not self.within_reach or fits:
+            too_near, too_far = outside_reach(np.linalg.norm(positions, axis=1), width, fingertip)
+            if given is not None or not self.within_reach or not (too_near.any() or too_far.any()):
                 break
         else:
             raise ValueError(
-                f"within_reach: no circle between {nearest:.3f} and {reach:.3f} m of the "
+                f"within_reach: no circle between {fingertip[0] + REACH_MARGIN:.3f} and "
+                f"{fingertip[1] - REACH_MARGIN:.3f} m of the "
                 f"shoulder in {_REACH_TRIES} draws; the zone ranges are out of reach of this body"
             )
         self.zone[i] = zone

@@ -36,6 +36,28 @@ TRAIN_FATIGUE_DURATION = (0.0, 180.0)  # s, random initial fatigue (thesis §4.5
 #: model's anatomical stop.
 REACH_MARGIN = 0.05
 
+
+def outside_reach(
+    distance, width, fingertip: tuple[float, float], margin: float = REACH_MARGIN
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which targets a person cannot touch: ``(too_near, too_far)``, boolean arrays.
+
+    A target (centre ``distance`` m from the shoulder, ``width`` m across) is too far when its
+    near edge lies beyond the fingertip's furthest distance less ``margin``, and too near when
+    its far edge lies inside the fingertip's nearest distance (elbow flexed to its stop) plus
+    ``margin``; ``fingertip`` is that pair, as :func:`arm.fingertip_distances` gives it. The
+    one rule of the training draws (``within_reach``) and of :func:`rl.layout.check_layout`.
+
+    Examples
+    --------
+    >>> outside_reach([0.25, 0.5, 0.8], 0.1, (0.29, 0.795))
+    (array([ True, False, False]), array([False, False,  True]))
+    """
+    d, w = np.asarray(distance, dtype=np.float64), np.asarray(width, dtype=np.float64)
+    nearest, furthest = fingertip
+    return d + 0.5 * w < nearest + margin, d - 0.5 * w > furthest - margin
+
+
 # Evaluation protocol (thesis ch. 5, REFERENCES.md §5).
 PROTOCOL_SWITCH_TIME = 1.3
 PROTOCOL_POINTING = (60.0, 60.0, 60.0, 60.0)

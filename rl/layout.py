@@ -40,6 +40,7 @@ from rl._task import (
     Schedule,
     Zone,
     iso_sequence,
+    outside_reach,
     target_positions,
 )
 
@@ -681,20 +682,22 @@ def check_layout(
                 )
             )
         positions = layout.shoulder_positions(person.stature)
-        reach = person.reach - reach_margin
-        nearest = arm_pkg.fingertip_distances(person.anthropometry)[0]
-        for label, p, w in zip(layout.labels, positions, layout.widths, strict=True):
-            distance = float(np.linalg.norm(p))
+        fingertip = arm_pkg.fingertip_distances(person.anthropometry)
+        nearest = fingertip[0]
+        distances = np.linalg.norm(positions, axis=1)
+        too_near, too_far = outside_reach(distances, layout.widths, fingertip, reach_margin)
+        for k, (label, w) in enumerate(zip(layout.labels, layout.widths, strict=True)):
+            distance = float(distances[k])
             where = f"target {label} is {distance:.3f} m from the shoulder of {person.label}"
             far_edge, near_edge = distance + 0.5 * float(w), distance - 0.5 * float(w)
             unreachable = []
-            if far_edge < nearest + reach_margin:
+            if too_near[k]:
                 unreachable.append(
                     f"{where} (its far edge {far_edge:.3f} m), nearer than the fingertip comes "
                     f"with the elbow flexed to its stop, {nearest:.3f} m + {reach_margin:g} m "
                     "margin"
                 )
-            if near_edge > reach:
+            if too_far[k]:
                 unreachable.append(
                     f"{where} (its near edge {near_edge:.3f} m), beyond the reach "
                     f"{person.reach:.3f} m - {reach_margin:g} m margin"
@@ -703,7 +706,7 @@ def check_layout(
                 Problem("reach", layout.name, label, person.label, message)
                 for message in unreachable
             ]
-            reasons = region.contains(p, float(w))
+            reasons = region.contains(positions[k], float(w))
             if reasons:
                 problems.append(
                     Problem(
@@ -731,6 +734,7 @@ __all__ = [
     "check_layout",
     "eye_from_shoulder",
     "layout_from_dict",
+    "outside_reach",
     "random_order",
     "read_layout",
 ]

@@ -21,6 +21,7 @@ from rl.layout import (
     check_layout,
     eye_from_shoulder,
     layout_from_dict,
+    outside_reach,
     random_order,
     read_layout,
 )
@@ -295,3 +296,15 @@ def test_a_target_nearer_than_the_folded_arm_reaches_is_refused():
     near = [p for p in check_layout(at(0.3415 - 0.01 - 0.002), [man]) if p.kind == "reach"]
     assert len(near) == 1 and "elbow flexed" in near[0].message and near[0].target == "T0"
     assert [p for p in check_layout(at(0.3415 - 0.01 + 0.002), [man]) if p.kind == "reach"] == []
+
+
+def test_outside_reach_at_its_edges():
+    # A thesis man: fingertip 0.2915 m with the elbow at its stop, 0.795 m straight; 0.05 m margin.
+    fingertip = (0.2915, 0.795)
+    width = 0.1
+    # Near edges 0.745 - 1e-6 and 0.745 + 1e-6 against 0.795 - 0.05; far edges against 0.3415.
+    too_near, too_far = outside_reach(
+        [0.795 - 1e-6, 0.795 + 1e-6, 0.2915 + 1e-6, 0.2915 - 1e-6], width, fingertip
+    )
+    assert too_far.tolist() == [False, True, False, False]
+    assert too_near.tolist() == [False, False, False, True]
