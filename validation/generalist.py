@@ -50,6 +50,10 @@ PROTOCOL_TOLERANCE = 0.10
 BORG_TOLERANCE = 1.5
 #: Target widths of the held-out layouts, m (log-uniform).
 WIDTHS = (0.02, 0.20)
+#: The bins of the held-out presentations in the table: target width (m), and the distance of
+#: the target's centre from the shoulder as a fraction of the person's reach.
+WIDTH_BINS = {"2-5 cm": (0.0, 0.05), "5-10 cm": (0.05, 0.10), "10-20 cm": (0.10, math.inf)}
+REACH_BINS = {"under 60 %": (0.0, 0.6), "60-80 %": (0.6, 0.8), "over 80 %": (0.8, math.inf)}
 
 
 def random_layouts(
@@ -135,6 +139,19 @@ class AgentResult:
     #: (layouts, people) hit rates on the held-out layouts.
     held_out_hit_rate: np.ndarray
     matching: RecordedComparison
+    #: Every held-out presentation: the target's width (m), its centre's distance from the
+    #: shoulder as a fraction of the person's reach, and whether it was hit.
+    held_out_width: np.ndarray
+    held_out_reach: np.ndarray
+    held_out_hit: np.ndarray
+
+    def hit_rate_where(self, width=(0.0, math.inf), reach=(0.0, math.inf)) -> tuple[float, int]:
+        """Hit rate and number of the held-out presentations with a width in ``[low, high)`` m
+        and a distance in ``[low, high)`` of the person's reach; NaN where there are none."""
+        inside = (self.held_out_width >= width[0]) & (self.held_out_width < width[1])
+        inside &= (self.held_out_reach >= reach[0]) & (self.held_out_reach < reach[1])
+        count = int(inside.sum())
+        return (float(self.held_out_hit[inside].mean()) if count else math.nan), count
 
     @property
     def participant(self):
@@ -218,6 +235,14 @@ class GeneralistResult:
             float(g.matching.agents[1].borg[-1]),
             float(s.matching.agents[1].borg[-1]),
         )
+        # Where the held-out misses are: by target width, and by distance in the person's reach.
+        for name, bins, where in (
+            ("targets {} wide", WIDTH_BINS, "width"),
+            ("centre {} of the reach away", REACH_BINS, "reach"),
+        ):
+            for label, edges in bins.items():
+                (gv, count), (sv, _) = (a.hit_rate_where(**{where: edges}) for a in (g, s))
+                add(f"held-out: {name.format(label)}, hit rate ({count} presentations)", gv, sv)
         return rows
 
     def markdown(self) -> str:
@@ -287,19 +312,25 @@ def _agent_result(
     progress: bool,
 ) -> AgentResult:
     protocol = evaluate(policy, env_kwargs=env_kwargs, per_zone=per_zone, progress=progress)
-    held_out = np.array(
-        [
-            run_layout(policy, layout, people, env_kwargs=env_kwargs, progress=progress).hit_rate()
-            for layout in layouts
-        ]
-    )
+    held_out, width, reach, hit = [], [], [], []
+    for layout in layouts:
+        result = run_layout(policy, layout, people, env_kwargs=env_kwargs, progress=progress)
+        held_out.append(result.hit_rate())
+        for person, (targets, hits) in zip(people, result.presentations(), strict=True):
+            distance = np.linalg.norm(layout.shoulder_positions(person.stature), axis=1)
+            width.append(np.asarray(layout.widths)[targets])
+            reach.append(distance[targets] / person.reach)
+            hit.append(hits)
     matching = compare_with_recording(policy, recording, env_kwargs=env_kwargs, progress=progress)
     return AgentResult(
         label,
         protocol.overall.hit_rate,
         protocol.overall.time_to_reach,
-        held_out,
+        np.array(held_out),
         matching,
+        np.concatenate(width),
+        np.concatenate(reach),
+        np.concatenate(hit),
     )
 
 

@@ -145,17 +145,22 @@ class LayoutResult:
         first = np.argmax(reached, axis=1)
         return np.where(reached.any(axis=1), self.time[first], np.inf)
 
-    def hit_rate(self) -> np.ndarray:
-        """Fraction of target presentations hit at least once, per person."""
+    def presentations(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per person, ``(targets, hit)``: the target of each presentation (a run of pointing
+        steps showing one target) in order, and whether it was hit at least once."""
         pointing = ~self.resting
-        out = np.zeros(len(self.people))
+        out = []
         for i in range(len(self.people)):
             index = np.where(pointing[i], self.target_index[i], -1)
             start = np.flatnonzero(np.diff(np.concatenate([[-1], index])) != 0)
             shown = index[start] >= 0
             hits = np.add.reduceat(self.hit[i].astype(int), start) > 0
-            out[i] = hits[shown].mean() if shown.any() else np.nan
+            out.append((index[start][shown], hits[shown]))
         return out
+
+    def hit_rate(self) -> np.ndarray:
+        """Fraction of target presentations hit at least once, per person."""
+        return np.array([hit.mean() if hit.size else np.nan for _, hit in self.presentations()])
 
     def target_load(self) -> np.ndarray:
         """Mean load (%MVC) while each target is shown, shape (P, K); NaN if never shown."""

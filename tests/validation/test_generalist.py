@@ -85,6 +85,15 @@ def test_an_agent_beside_itself_passes_the_comparisons_and_the_files_are_written
     # The participant's largest torque is checked against his MVT (57.2 N·m, the data's README).
     torque = rows["participant's body, matching task: largest shoulder torque (N·m)"]
     assert torque["goal"] == "<= MVT 57.2"
+    # Every held-out presentation falls in one width bin and one reach bin.
+    counts = {"width": 0, "reach": 0}
+    for measure, row in rows.items():
+        if measure.startswith("held-out: "):
+            if "presentations" in measure:
+                key = "width" if " wide," in measure else "reach"
+                counts[key] += int(measure.split("(")[1].split()[0])
+                np.testing.assert_equal(row["generalist"], row["specialist"])  # NaN if empty
+    assert counts["width"] == counts["reach"] == result.generalist.held_out_hit.size > 0
     paths = write_generalist(result, tmp_path)
     assert sorted(p.name for p in paths) == ["generalist.csv", "generalist.md", "generalist.png"]
     assert (tmp_path / "generalist.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -3,6 +3,7 @@ with the Borg study on the thesis's conditions."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import stat
@@ -270,3 +271,19 @@ def test_a_person_for_whom_the_agent_does_not_point_is_flagged():
     assert [(p.kind, p.person) for p in problems] == [("task", "average-man")]
     assert "hit 0% of the targets" in problems[0].message
     assert undone_tasks([idle], low=0.0) == []  # 0 >= 0: only a rate below the bar counts
+
+
+def test_presentations_are_runs_of_one_shown_target():
+    result = fake_result("runs", np.array([1.0]))
+    # Steps: target 0 (hit once), rest, target 0 again (missed), target 1 (hit twice), rest.
+    index = np.array([0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0])
+    resting = np.zeros(20, bool)
+    resting[5:7] = resting[15:] = True
+    hit = np.zeros(20, bool)
+    hit[2] = hit[11] = hit[13] = hit[6] = True  # the hit during the rest does not count
+    runs = dataclasses.replace(
+        result, target_index=index[None], resting=resting[None], hit=hit[None]
+    )
+    ((targets, hits),) = runs.presentations()
+    assert targets.tolist() == [0, 0, 1] and hits.tolist() == [True, False, True]
+    assert runs.hit_rate().tolist() == [pytest.approx(2 / 3)]
