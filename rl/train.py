@@ -600,54 +600,39 @@ def plot_learning_curve(
     def col(key: str) -> np.ndarray:
         return np.array([m.get(key, math.nan) for m in metrics], dtype=float)
 
+    task = not np.all(np.isnan(col("info_distance")))
+    # Per panel: title, the left axis's (metric, label), the right axis's or None.
+    panels = [
+        ("return", ("return_mean", "episode return"), ("reward_mean", "reward per step")),
+        ("task", ("info_distance", "distance to target (m)"), ("info_hit", "hit fraction"))
+        if task
+        else ("episode length", ("length_mean", "episode length (steps)"), None),
+        (
+            "policy change per update",
+            ("approx_kl", "approximate KL"),
+            ("clip_fraction", "clip fraction"),
+        ),
+        ("value fit", ("explained_variance", "explained variance"), None),
+        ("exploration", ("entropy", "entropy (nats)"), ("action_std", "mean action std")),
+        ("speed", ("steps_per_s", "steps / s"), None),
+    ]
     steps = col("steps")
     fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), layout="constrained")
-    ax = axes[0, 0]
-    ok = ~np.isnan(col("return_mean"))
-    ax.plot(steps[ok], col("return_mean")[ok], ".-", color="C0")
-    ax.set_ylabel("episode return", color="C0")
-    twin = ax.twinx()
-    twin.plot(steps, col("reward_mean"), color="C1", alpha=0.7)
-    twin.set_ylabel("reward per step", color="C1")
-    ax.set_title("return")
-    ax = axes[0, 1]
-    if not np.all(np.isnan(col("info_distance"))):
-        ax.plot(steps, col("info_distance"), color="C2")
-        ax.set_ylabel("distance to target (m)", color="C2")
-        twin = ax.twinx()
-        twin.plot(steps, col("info_hit"), color="C3")
-        twin.set_ylabel("hit fraction", color="C3")
-        twin.set_ylim(0, 1)
-        ax.set_title("task")
-    else:
-        ax.plot(steps, col("length_mean"), ".-", color="C2")
-        ax.set_ylabel("episode length (steps)")
-        ax.set_title("episode length")
-    ax = axes[0, 2]
-    ax.plot(steps, col("approx_kl"), color="C4")
-    ax.set_ylabel("approximate KL", color="C4")
-    twin = ax.twinx()
-    twin.plot(steps, col("clip_fraction"), color="C5")
-    twin.set_ylabel("clip fraction", color="C5")
-    ax.set_title("policy change per update")
-    ax = axes[1, 0]
-    ax.plot(steps, col("explained_variance"), color="C6")
-    ax.set_ylim(-1, 1)
-    ax.axhline(0, color="0.7", lw=0.8)
-    ax.set_ylabel("explained variance")
-    ax.set_title("value fit")
-    ax = axes[1, 1]
-    ax.plot(steps, col("entropy"), color="C7")
-    ax.set_ylabel("entropy (nats)", color="C7")
-    twin = ax.twinx()
-    twin.plot(steps, col("action_std"), color="C8")
-    twin.set_ylabel("mean action std", color="C8")
-    ax.set_title("exploration")
-    ax = axes[1, 2]
-    ax.plot(steps, col("steps_per_s"), color="C9")
-    ax.set_ylabel("steps / s")
-    ax.set_ylim(bottom=0)
-    ax.set_title("speed")
+    for k, (ax, (name, left, right)) in enumerate(zip(axes.flat, panels, strict=True)):
+        y = col(left[0])
+        ok = ~np.isnan(y)  # episode means are NaN in updates where no episode ended
+        ax.plot(steps[ok], y[ok], ".-" if left[0].endswith("_mean") else "-", color=f"C{2 * k}")
+        ax.set_ylabel(left[1], color=f"C{2 * k}")
+        if right is not None:
+            twin = ax.twinx()
+            twin.plot(steps, col(right[0]), color=f"C{2 * k + 1}")
+            twin.set_ylabel(right[1], color=f"C{2 * k + 1}")
+            if right[0] == "info_hit":
+                twin.set_ylim(0, 1)
+        ax.set_title(name)
+    axes[1, 0].set_ylim(-1, 1)
+    axes[1, 0].axhline(0, color="0.7", lw=0.8)
+    axes[1, 2].set_ylim(bottom=0)
     for ax in axes.flat:
         ax.set_xlabel("environment steps")
         ax.grid(alpha=0.3)
