@@ -54,6 +54,18 @@ WIDTHS = (0.02, 0.20)
 #: the target's centre from the shoulder as a fraction of the person's reach.
 WIDTH_BINS = {"2-5 cm": (0.0, 0.05), "5-10 cm": (0.05, 0.10), "10-20 cm": (0.10, math.inf)}
 REACH_BINS = {"under 60 %": (0.0, 0.6), "60-80 %": (0.6, 0.8), "over 80 %": (0.8, math.inf)}
+#: ... the height of the centre above the shoulder (m), and its side: for the right arm, to
+#: the left of the shoulder is across the body.
+HEIGHT_BINS = {
+    "over 0.2 m below the shoulder": (-math.inf, -0.2),
+    "within 0.2 m of the shoulder's height": (-0.2, 0.2),
+    "over 0.2 m above the shoulder": (0.2, math.inf),
+}
+SIDE_BINS = {
+    "over 0.1 m right of the shoulder": (-math.inf, -0.1),
+    "within 0.1 m of the shoulder, sideways": (-0.1, 0.1),
+    "over 0.1 m left of the shoulder (across the body)": (0.1, math.inf),
+}
 
 
 def random_layouts(
@@ -139,17 +151,26 @@ class AgentResult:
     #: (layouts, people) hit rates on the held-out layouts.
     held_out_hit_rate: np.ndarray
     matching: RecordedComparison
-    #: Every held-out presentation: the target's width (m), its centre's distance from the
-    #: shoulder as a fraction of the person's reach, and whether it was hit.
+    #: Every held-out presentation: the target's width (m), its centre relative to the
+    #: person's shoulder (m, world axes: x forward, y to the left, z up), that centre's
+    #: distance as a fraction of the person's reach, and whether it was hit.
     held_out_width: np.ndarray
+    held_out_position: np.ndarray
     held_out_reach: np.ndarray
     held_out_hit: np.ndarray
 
-    def hit_rate_where(self, width=(0.0, math.inf), reach=(0.0, math.inf)) -> tuple[float, int]:
-        """Hit rate and number of the held-out presentations with a width in ``[low, high)`` m
-        and a distance in ``[low, high)`` of the person's reach; NaN where there are none."""
-        inside = (self.held_out_width >= width[0]) & (self.held_out_width < width[1])
-        inside &= (self.held_out_reach >= reach[0]) & (self.held_out_reach < reach[1])
+    def hit_rate_where(self, **ranges: tuple[float, float]) -> tuple[float, int]:
+        """Hit rate and number of the held-out presentations whose ``width``, ``reach``,
+        ``height`` (z) or ``left`` (y) lies in the given ``[low, high)``; NaN where none do."""
+        values = {
+            "width": self.held_out_width,
+            "reach": self.held_out_reach,
+            "height": self.held_out_position[:, 2],
+            "left": self.held_out_position[:, 1],
+        }
+        inside = np.ones(self.held_out_hit.shape, bool)
+        for name, (low, high) in ranges.items():
+            inside &= (values[name] >= low) & (values[name] < high)
         count = int(inside.sum())
         return (float(self.held_out_hit[inside].mean()) if count else math.nan), count
 
@@ -239,6 +260,8 @@ class GeneralistResult:
         for name, bins, where in (
             ("targets {} wide", WIDTH_BINS, "width"),
             ("centre {} of the reach away", REACH_BINS, "reach"),
+            ("centre {}", HEIGHT_BINS, "height"),
+            ("centre {}", SIDE_BINS, "left"),
         ):
             for label, edges in bins.items():
                 (gv, count), (sv, _) = (a.hit_rate_where(**{where: edges}) for a in (g, s))
@@ -312,14 +335,15 @@ def _agent_result(
     progress: bool,
 ) -> AgentResult:
     protocol = evaluate(policy, env_kwargs=env_kwargs, per_zone=per_zone, progress=progress)
-    held_out, width, reach, hit = [], [], [], []
+    held_out, width, position, reach, hit = [], [], [], [], []
     for layout in layouts:
         result = run_layout(policy, layout, people, env_kwargs=env_kwargs, progress=progress)
         held_out.append(result.hit_rate())
         for person, (targets, hits) in zip(people, result.presentations(), strict=True):
-            distance = np.linalg.norm(layout.shoulder_positions(person.stature), axis=1)
+            centres = layout.shoulder_positions(person.stature)[targets]
             width.append(np.asarray(layout.widths)[targets])
-            reach.append(distance[targets] / person.reach)
+            position.append(centres.reshape(-1, 3))
+            reach.append(np.linalg.norm(centres, axis=-1) / person.reach)
             hit.append(hits)
     matching = compare_with_recording(policy, recording, env_kwargs=env_kwargs, progress=progress)
     return AgentResult(
@@ -329,6 +353,7 @@ def _agent_result(
         np.array(held_out),
         matching,
         np.concatenate(width),
+        np.concatenate(position),
         np.concatenate(reach),
         np.concatenate(hit),
     )

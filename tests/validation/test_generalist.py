@@ -86,14 +86,18 @@ def test_an_agent_beside_itself_passes_the_comparisons_and_the_files_are_written
     torque = rows["participant's body, matching task: largest shoulder torque (N·m)"]
     assert torque["goal"] == "<= MVT 57.2"
     # Every held-out presentation falls in one width bin and one reach bin.
-    counts = {"width": 0, "reach": 0}
+    counts = dict.fromkeys(("wide", "reach", "shoulder's height", "sideways"), 0)
+    groups = {"wide": 3, "reach": 3, "shoulder's height": 3, "sideways": 3}
     for measure, row in rows.items():
-        if measure.startswith("held-out: "):
-            if "presentations" in measure:
-                key = "width" if " wide," in measure else "reach"
-                counts[key] += int(measure.split("(")[1].split()[0])
-                np.testing.assert_equal(row["generalist"], row["specialist"])  # NaN if empty
-    assert counts["width"] == counts["reach"] == result.generalist.held_out_hit.size > 0
+        if measure.startswith("held-out: ") and "presentations" in measure:
+            count = int(measure.rsplit("(", 1)[1].split()[0])
+            # Rows follow one another group by group: width, reach, height, side.
+            key = next(k for k in counts if groups[k] > 0)
+            groups[key] -= 1
+            counts[key] += count
+            np.testing.assert_equal(row["generalist"], row["specialist"])  # NaN if empty
+    assert set(counts.values()) == {result.generalist.held_out_hit.size}
+    assert result.generalist.held_out_hit.size > 0
     paths = write_generalist(result, tmp_path)
     assert sorted(p.name for p in paths) == ["generalist.csv", "generalist.md", "generalist.png"]
     assert (tmp_path / "generalist.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
