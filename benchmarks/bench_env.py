@@ -85,7 +85,7 @@ def line(label: str, rate: float, baseline: float, goal: float | None = None) ->
 def _kernels_call(core, action2d):
     """The rl stages of one step other than the physics, as PointingCore.step calls them."""
     core.control(action2d)
-    K.split_load(core.torque, core.tmax, core.load)
+    K.split_load(core.torque, core.controller, core.load)
     core.score()
     core.advance_clock()
 
@@ -176,9 +176,9 @@ def component_times(n: int, substeps: int) -> dict[str, float]:
         "info": info,
         "action check": lambda k: check_action(actions[k], shape),
     }
-    clock = core.steps.copy(), core.period.copy()
+    clock = core.task.copy()
     times = {name: per_call(f) for name, f in parts.items()}
-    core.steps[:], core.period[:] = clock  # the kernels' calls moved the task clock on
+    core.task[:] = clock  # the kernels' calls moved the task clock on
     physics_name, fatigue_name = list(parts)[:2]
     times[physics_name] -= per_call(copy_arm_state)
     times[fatigue_name] -= per_call(copy_fatigue_state)

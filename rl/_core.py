@@ -211,8 +211,52 @@ def _layout_targets(value):
     return positions, widths, order.astype(np.int64)
 
 
+class _Setting:
+    """A read-only attribute of the core: the field of the same name of its `settings` record
+    (:data:`rl._kernels.SETTINGS`), the one place each setting is stored."""
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, core, owner=None):
+        return self if core is None else core.settings[self.name].item()
+
+    def __set__(self, core, value):
+        raise AttributeError(f"{self.name} is a setting, fixed when the core is made")
+
+
 class PointingCore:
-    """State and dynamics of `num_envs` pointing tasks; see :class:`rl.PointingEnv`."""
+    """State and dynamics of `num_envs` pointing tasks; see :class:`rl.PointingEnv`.
+
+    The state is kept in records, NumPy structured arrays that the kernels of
+    :mod:`rl._kernels` read by field name: `settings` (:data:`~rl._kernels.SETTINGS`, whose
+    fields are also read-only attributes: ``core.tau_f``), per environment `task`
+    (:data:`~rl._kernels.TASK`), `controller` (:data:`~rl._kernels.CONTROLLER`) and the last
+    step's `outputs` (:data:`~rl._kernels.STEP`); the arm's state (`q`, `v`, `tau`, `torque`,
+    `segments`), the 3CC-r loads and compartments and the arrays that grow (`bounds`,
+    `targets`, `radii`, `order`) are plain arrays.
+    """
+
+    tau_p = _Setting()
+    tau_p_per_width = _Setting()
+    hit_bonus = _Setting()
+    tau_f = _Setting()
+    omega_p = _Setting()
+    omega_f = _Setting()
+    control_cost = _Setting()
+    change_cost = _Setting()
+    hit_speed = _Setting()
+    selection_bonus = _Setting()
+    shaping_gamma = _Setting()
+    activation_time = _Setting()
+    deactivation_time = _Setting()
+    signal_noise = _Setting()
+    constant_noise = _Setting()
+    dt = _Setting()
+    effort_mode = _Setting()
+    observe_torque = _Setting()
+    observe_selected = _Setting()
+    observe_width = _Setting()
 
     def __init__(
         self,
@@ -254,20 +298,22 @@ class PointingCore:
         if effort not in EFFORTS:
             raise ValueError(f"effort must be one of {sorted(EFFORTS)}, got {effort!r}")
         self.effort = effort
-        self.effort_mode = EFFORTS[effort]
-        self.tau_f = DEFAULT_TAU_F[effort] if tau_f is None else _check_number(tau_f, "tau_f", 0)
-        self.tau_p = _check_number(tau_p, "tau_p", 0, low_open=True)
-        self.tau_p_per_width = _check_number(tau_p_per_width, "tau_p_per_width", 0)
-        self.hit_bonus = _check_number(hit_bonus, "hit_bonus", 0)
-        self.omega_p = _check_number(omega_p, "omega_p", 0)
-        self.omega_f = _check_number(omega_f, "omega_f", 0)
-        self.dt = _check_number(dt, "dt", 0, 10.0, low_open=True)
+        # The settings the kernels read, checked here, then kept in one record (`settings`);
+        # the read-only attributes of the same names read it.
+        s = {"effort_mode": EFFORTS[effort]}
+        s["tau_f"] = DEFAULT_TAU_F[effort] if tau_f is None else _check_number(tau_f, "tau_f", 0)
+        s["tau_p"] = _check_number(tau_p, "tau_p", 0, low_open=True)
+        s["tau_p_per_width"] = _check_number(tau_p_per_width, "tau_p_per_width", 0)
+        s["hit_bonus"] = _check_number(hit_bonus, "hit_bonus", 0)
+        s["omega_p"] = _check_number(omega_p, "omega_p", 0)
+        s["omega_f"] = _check_number(omega_f, "omega_f", 0)
+        s["dt"] = _check_number(dt, "dt", 0, 10.0, low_open=True)
         if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)):
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
         if substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
         self.substeps = int(substeps)
-        self.h = self.dt / self.substeps
+        self.h = s["dt"] / self.substeps
         if fatigue_params is None:
             fatigue_params = threecc.Params.preset("cheema2020")
         if not isinstance(fatigue_params, threecc.Params):
@@ -316,11 +362,11 @@ class PointingCore:
         }
         for name, value in given.items():
             value = MODELS[model][name] if value is None else value
-            setattr(self, name, _check_number(value, name, 0))
-        if (self.activation_time > 0) != (self.deactivation_time > 0):
+            s[name] = _check_number(value, name, 0)
+        if (s["activation_time"] > 0) != (s["deactivation_time"] > 0):
             raise ValueError(
                 "activation_time and deactivation_time must both be > 0 (activation dynamics) "
-                f"or both 0 (none), got {self.activation_time} and {self.deactivation_time}"
+                f"or both 0 (none), got {s['activation_time']} and {s['deactivation_time']}"
             )
         hit_speed = MODELS[model]["hit_speed"] if hit_speed is None else hit_speed
         if (
@@ -329,16 +375,17 @@ class PointingCore:
             or not float(hit_speed) > 0
         ):
             raise ValueError(f"hit_speed must be a number > 0 (m/s; inf: any), got {hit_speed!r}")
-        self.hit_speed = float(hit_speed)
+        s["hit_speed"] = float(hit_speed)
         # The policy sees the applied torques when they are part of the state: with activation
         # dynamics (the torque lags the action) or a torque-change cost (the last torque matters).
-        self.observe_torque = self.activation_time > 0 or self.change_cost > 0
+        s["observe_torque"] = s["activation_time"] > 0 or s["change_cost"] > 0
         # With the selection reward, whether the shown target is selected is part of the state.
-        self.observe_selected = self.selection_bonus > 0
-        self.shaping_gamma = _check_number(shaping_gamma, "shaping_gamma", 0, 1)
+        s["observe_selected"] = s["selection_bonus"] > 0
+        s["shaping_gamma"] = _check_number(shaping_gamma, "shaping_gamma", 0, 1)
         if not isinstance(observe_width, (bool, np.bool_)):
             raise ValueError(f"observe_width must be True or False, got {observe_width!r}")
-        self.observe_width = bool(observe_width)
+        s["observe_width"] = bool(observe_width)
+        self.settings = np.array(tuple(s[name] for name in K.SETTINGS.names), dtype=K.SETTINGS)
         low, high = [OBS_LOW], [OBS_HIGH]
         if self.observe_torque:
             low.append(-_TORQUE_HIGH)
@@ -350,66 +397,45 @@ class PointingCore:
             low.append(0 * _WIDTH_HIGH)
             high.append(_WIDTH_HIGH)
         self.obs_low, self.obs_high = np.concatenate(low), np.concatenate(high)
-        self.noisy = self.signal_noise > 0 or self.constant_noise > 0
-        # The reward's settings as the one record rl._kernels.reward reads (the names are
-        # those of the attributes above).
-        self.reward_settings = np.array(
-            tuple(getattr(self, name) for name in K.REWARD_SETTINGS.names),
-            dtype=K.REWARD_SETTINGS,
-        )
+        # What the step does beyond the thesis's task, decided once: draw motor noise, keep
+        # the fingertip at the step's start (the slow-hit rule), shape the selection reward.
+        self.noisy = s["signal_noise"] > 0 or s["constant_noise"] > 0
+        self.slow_hits = s["hit_speed"] < math.inf
+        self.shaped = s["selection_bonus"] > 0
 
         n = self.n = int(num_envs)
+        # The arm of every environment: joint angles, velocities and torques, the shoulder's
+        # torque and arm.Arm.observe, plain (N, k) arrays as arm.ArmBatch.advance takes them.
         self.q = np.zeros((n, 4))
         self.v = np.zeros((n, 4))
         self.tau = np.zeros((n, 4))
-        # The controller (rl._kernels.activate): activation state, the torques applied in the
-        # last and the previous step (fractions of the MVTs), and each arm's motor noise drawn
-        # in blocks from its generator, with the next row to use.
-        self.activation = np.zeros((n, 4))
-        self.applied = np.zeros((n, 4))
-        self.previous = np.zeros((n, 4))
+        self.torque = np.zeros((n, 3))
+        self.segments = np.zeros((n, 21))
+        # The controller (rl._kernels.CONTROLLER, read by activate), and each arm's motor noise
+        # drawn in blocks from its generator (the next row to use: the record's `noise_row`).
+        self.controller = np.zeros(n, dtype=K.CONTROLLER)
         self.noise = np.zeros((n, _NOISE_BLOCK if self.noisy else 1, 8))
-        self.noise_row = np.zeros(n, dtype=np.int64)
-        self.fingertip_before = np.zeros((n, 3))
-        self.mvt = np.zeros((n, 4))
-        self.tmax = np.zeros(n)
         # The six 3CC-r models of every arm as flat (n * 6,) arrays, stepped in place by
-        # threecc's kernel (see step), with the step length of each.
+        # threecc's kernel (see physics) under the target loads, with the step length of each.
         self._fatigue = threecc.State(np.zeros(6 * n), np.zeros(6 * n), np.full(6 * n, 100.0))
         self._fatigue_dt = np.array([self.dt])  # the kernel's form of one dt for all
-        self.torque = np.zeros((n, 3))
         self.load = np.zeros((n, 6))
-        self.segments = np.zeros((n, 21))  # arm.Arm.observe of every arm
-        # Task state (see rl._kernels.locate).
-        self.steps = np.zeros(n, dtype=np.int64)
+        # The task (rl._kernels.TASK, read by locate): clock, what is shown, selection; and
+        # the arrays that grow with a longer schedule or a larger layout: the period
+        # boundaries, the targets of every environment (the first `n_targets` rows), their
+        # radii, and the order in which they are presented (the first `order_length` entries,
+        # cycled).
+        self.task = np.zeros(n, dtype=K.TASK)
+        self.task["order_length"] = 1
         self.bounds = np.zeros((n, 2 * _PERIOD_CHUNK + 1))
-        self.nper = np.zeros(n, dtype=np.int64)
-        self.endless = np.zeros(n, dtype=bool)
-        self.period = np.zeros(n, dtype=np.int64)
-        self.switch = np.zeros(n)
-        # The targets of every environment (the first n_targets rows), their radii, and the
-        # order in which they are presented (the first order_length entries, cycled).
         self.targets = np.zeros((n, N_TARGETS, 3))
         self.radii = np.zeros((n, N_TARGETS))
-        self.n_targets = np.zeros(n, dtype=np.int64)
         self.order = np.zeros((n, N_TARGETS), dtype=np.int64)
-        self.order_length = np.ones(n, dtype=np.int64)
-        self.target = np.zeros((n, 3))
-        self.radius = np.zeros(n)
-        # The selection reward: which presentation is shown (rl._kernels.locate's number), the
-        # one whose selection state `selected` holds, and the shaping potential of the state.
-        self.presentation = np.zeros(n, dtype=np.int64)
-        self.shown = np.zeros(n, dtype=np.int64)
-        self.selected = np.zeros(n, dtype=bool)
-        self.potential = np.zeros(n)
-        self.resting = np.zeros(n, dtype=bool)
-        self.index = np.zeros(n, dtype=np.int64)
         # Outputs of the last step: the observation, and per environment the target shown
         # during the step, the reward and its terms (rl._kernels.STEP, by field name).
         self.obs = np.zeros((n, self.obs_low.size), dtype=np.float32)
         self.outputs = np.zeros(n, dtype=K.STEP)
         self.outputs["distance"] = np.nan
-        self.done = np.zeros(n, dtype=bool)  # a schedule given in the options is over
         # The arm of every environment (None before its first reset) and their batched
         # physics, created at the first reset.
         self.arms: list[arm_pkg.Arm | None] = [None] * n
@@ -525,8 +551,7 @@ class PointingCore:
         self.anthropometry[i] = anthropometry
         shoulder_mvt = float(anthropometry.shoulder_mvt)
         elbow_mvt = float(anthropometry.elbow_mvt)
-        self.mvt[i] = (shoulder_mvt, shoulder_mvt, shoulder_mvt, elbow_mvt)
-        self.tmax[i] = shoulder_mvt
+        self.controller["mvt"][i] = (shoulder_mvt, shoulder_mvt, shoulder_mvt, elbow_mvt)
 
         # The targets: a layout given in the options, or the ISO 9241-9 circle in a zone.
         layout = options.get("targets")
@@ -554,7 +579,7 @@ class PointingCore:
             schedule = Schedule.coerce(schedule)
             periods = schedule.periods
             switch, first = schedule.switch_time, schedule.first_target
-            self.endless[i] = False
+            endless = False
         else:
             switch = options.get("switch_time")
             switch = (
@@ -575,16 +600,18 @@ class PointingCore:
                     f"got {first!r}"
                 )
             periods = sample_periods(rng, 2 * _PERIOD_CHUNK)
-            self.endless[i] = True
+            endless = True
         self.schedule[i] = schedule
+        task = self.task
+        task["endless"][i] = endless
         self._set_periods(i, periods)
-        self.switch[i] = switch
+        task["switch_time"][i] = switch
         if order is None:
             order = iso_sequence(first, N_TARGETS)
         self._set_targets(i, positions, widths, order)
-        self.steps[i] = 0
-        self.period[i] = 0
-        self.done[i] = False
+        task["steps"][i] = 0
+        task["period"][i] = 0
+        task["done"][i] = False
 
         # Initial fatigue (thesis §4.5.1): a uniform shoulder load in [-T_max, T_max] per axis,
         # held for U(0, 180) s from rest.
@@ -644,21 +671,20 @@ class PointingCore:
         self.q[i] = q
         self.v[i] = v
         self.tau[i] = 0.0
-        self.activation[i] = 0.0
-        self.applied[i] = 0.0
-        self.previous[i] = 0.0
+        for name in ("activation", "applied", "previous"):
+            self.controller[name][i] = 0.0
         if self.noisy:
             self._draw_noise(i)
         self.torque[i] = 0.0
         self.load[i] = 0.0
         arm.observe(self.q[i], self.v[i], self.segments[i])
         self._locate()
-        self.shown[i] = self.presentation[i]
-        self.selected[i] = False
-        self.potential[i] = 0.0
-        if not self.resting[i]:
-            d2 = float(np.sum((self.target[i] - self.segments[i, 6:9]) ** 2))
-            self.potential[i] = math.exp(-d2 / self.tau_p**2)  # in units of the scale
+        task["shown"][i] = task["presentation"][i]
+        task["selected"][i] = False
+        task["potential"][i] = 0.0
+        if not task["resting"][i]:
+            d2 = float(np.sum((task["target"][i] - self.segments[i, 6:9]) ** 2))
+            task["potential"][i] = math.exp(-d2 / self.tau_p**2)  # in units of the scale
         self._observe()
 
     @staticmethod
@@ -690,13 +716,13 @@ class PointingCore:
         self.targets[i, :k] = positions
         self.radii[i] = 0.0
         self.radii[i, :k] = 0.5 * np.asarray(widths)
-        self.n_targets[i] = k
+        self.task["n_targets"][i] = k
         self.order[i, :length] = order
-        self.order_length[i] = length
+        self.task["order_length"][i] = length
 
     def _draw_noise(self, i):
         self.noise[i] = self.rngs[i].standard_normal(self.noise.shape[1:])
-        self.noise_row[i] = 0
+        self.controller["noise_row"][i] = 0
 
     def _set_periods(self, i, periods):
         needed = len(periods) + 1
@@ -706,50 +732,29 @@ class PointingCore:
             self.bounds = grown
         self.bounds[i, 0] = 0.0
         self.bounds[i, 1:needed] = np.cumsum(periods)
-        self.nper[i] = len(periods)
+        self.task["n_periods"][i] = len(periods)
 
     def _extend(self):
         # Endless training schedules: draw more periods before the last one is reached.
-        for i in np.flatnonzero(self.endless & (self.nper - self.period <= 1)):
-            start = self.nper[i]
+        task = self.task
+        for i in np.flatnonzero(task["endless"] & (task["n_periods"] - task["period"] <= 1)):
+            start = task["n_periods"][i]
             periods = np.diff(self.bounds[i, : start + 1]).tolist()
             # Keep the parity: an even count, so the next drawn period is a pointing one.
             periods += sample_periods(self.rngs[i], 2 * _PERIOD_CHUNK)
             self._set_periods(i, periods)
 
     def _locate(self):
-        low = K.locate(
-            self.steps,
-            self.dt,
-            self.bounds,
-            self.nper,
-            self.period,
-            self.switch,
-            self.order,
-            self.order_length,
-            self.targets,
-            self.radii,
-            self.target,
-            self.radius,
-            self.resting,
-            self.index,
-            self.presentation,
-        )
-        if low and self.endless.any():
+        low = K.locate(self.task, self.settings, self.bounds, self.order, self.targets, self.radii)
+        if low and self.task["endless"].any():
             self._extend()
 
     def _observe(self):
         K.observe(
             self.segments,
-            self.target,
-            self.resting,
-            self.switch,
-            self.applied,
-            self.observe_torque,
-            self.selected,
-            self.observe_selected,
-            self.radius,
-            self.observe_width,
+            self.task,
+            self.controller,
+            self.settings,
             self.obs_low,
             self.obs_high,
             self.obs,
@@ -773,38 +778,24 @@ class PointingCore:
     def control(self, action: np.ndarray) -> None:
         """Joint torques of the step from the action: noise and activation dynamics."""
         if self.noisy:
-            spent = np.flatnonzero(self.noise_row >= self.noise.shape[1])
+            spent = np.flatnonzero(self.controller["noise_row"] >= self.noise.shape[1])
             for i in spent:
                 self._draw_noise(i)
-        ok = K.activate(
-            action,
-            self.noise,
-            self.noise_row,
-            self.mvt,
-            self.signal_noise,
-            self.constant_noise,
-            self.activation_time,
-            self.deactivation_time,
-            self.dt,
-            self.activation,
-            self.applied,
-            self.previous,
-            self.tau,
-        )
+        ok = K.activate(action, self.noise, self.controller, self.settings, self.tau)
         if not ok:
             raise ValueError("action must be finite (no NaN or inf); values are clipped to [-1, 1]")
 
     def physics(self) -> None:
         """All arms' `substeps` physics steps, their shoulder torque and load, the 3CC-r step."""
-        if self.hit_speed < math.inf:  # only the slow-arrival rule needs the step's start
-            self.fingertip_before[:] = self.segments[:, 6:9]
+        if self.slow_hits:  # only the slow-arrival rule needs the step's start
+            self.outputs["fingertip_before"] = self.segments[:, 6:9]
         # The torque the shoulder muscles exert in world axes (RNEA at the acceleration the
         # muscle torques alone produce, so the passive damping and the joint stops, ligament and
         # bone, stay out of the effort) and Arm.observe, at the end of the step.
         self._batch.advance(
             self.q, self.v, self.tau, self.h, self.substeps, self.torque, self.segments
         )
-        K.split_load(self.torque, self.tmax, self.load)
+        K.split_load(self.torque, self.controller, self.load)
         # threecc's step kernel directly, in place (threecc.step would also check and convert
         # its arguments and allocate the new state every step). The kernel validates loads and
         # states as threecc.step does, before writing.
@@ -820,43 +811,16 @@ class PointingCore:
 
     def score(self) -> None:
         """The reward and its terms, for the target shown during the step (in `outputs`)."""
-        out = self.outputs
-        out["target"] = self.target
-        out["radius"] = self.radius
-        out["resting"] = self.resting
-        out["target_index"] = self.index
-        K.effort(self.effort_mode, self.torque, self.load, self._active, self.tmax, out)
-        K.reward(
-            self.segments[:, 6:9],
-            self.fingertip_before,
-            self.applied,
-            self.previous,
-            self.reward_settings,
-            self.selected,
-            out,
-        )
+        fingertip = self.segments[:, 6:9]
+        K.effort(self.torque, self.load, self._active, self.controller, self.settings, self.outputs)
+        K.reward(fingertip, self.controller, self.task, self.settings, self.outputs)
 
     def advance_clock(self) -> None:
-        """One step on the clock, the target of the next step, the observation, `done`."""
-        self.steps += 1
+        """One step on the clock, the target of the next step, `done`, the observation."""
+        self.task["steps"] += 1
         self._locate()
-        if self.selection_bonus > 0:
-            K.shape(
-                self.segments[:, 6:9],
-                self.target,
-                self.resting,
-                self.presentation,
-                self.shown,
-                self.selected,
-                self.tau_p,
-                # The potential is worth the bonus at the target: guidance of the bonus's size.
-                0.01 * self.omega_p * self.selection_bonus,
-                self.shaping_gamma,
-                self.potential,
-                self.outputs,
-            )
-        np.greater_equal(self.period, self.nper, out=self.done)
-        self.done &= ~self.endless
+        if self.shaped:
+            K.shape(self.segments[:, 6:9], self.task, self.settings, self.outputs)
         self._observe()
 
     @property
@@ -876,14 +840,14 @@ class PointingCore:
             info[name] = info[name].copy()
         MA, MF, MR = self._fatigue
         j = 6 * i
-        info["time"] = self.steps.item(i) * self.dt
+        info["time"] = self.task["steps"].item(i) * self.dt
         info["shoulder_torque"] = self.torque[i].copy()
         info["target_load"] = self.load[i].copy()
         info["fatigue"] = threecc.State(
             MA[j : j + 6].copy(), MF[j : j + 6].copy(), MR[j : j + 6].copy()
         )
-        info["selected"] = self.selected.item(i)
-        info["applied_torque"] = self.applied[i].copy()
+        info["selected"] = self.task["selected"].item(i)
+        info["applied_torque"] = self.controller["applied"][i].copy()
         info["fingertip"] = self.segments[i, 6:9].copy()
         info["q"] = self.q[i].copy()
         info["v"] = self.v[i].copy()

@@ -69,7 +69,8 @@ class Renderer:
         pts = np.vstack([np.zeros(3), core.segments[i, :9].reshape(3, 3)])
         self.arm_line.set_data_3d(pts[:, 0], pts[:, 1], pts[:, 2])
         self.tip.set_data_3d(pts[3:, 0], pts[3:, 1], pts[3:, 2])
-        k = int(core.n_targets[i])
+        task = core.task[i]  # a record of the task's fields (rl._kernels.TASK)
+        k = int(task["n_targets"])
         for c, circle in enumerate(self.circles):
             circle.set_visible(c < k)
         for circle, centre, radius in zip(
@@ -80,24 +81,24 @@ class Renderer:
                 centre[1] + radius * np.cos(_CIRCLE),
                 centre[2] + radius * np.sin(_CIRCLE),
             )
-        radius = float(core.radius[i])
+        radius = float(task["radius"])
         ring_y = radius * np.cos(_CIRCLE)
         ring_z = radius * np.sin(_CIRCLE)
-        time = core.steps[i] * core.dt
+        time = task["steps"] * core.dt
         fatigue = float(core.fatigue.MF[i].max())
-        if core.resting[i]:
+        if task["resting"]:
             self.current.set_visible(False)
             state = "rest"
         else:
-            centre = core.target[i]
+            centre = task["target"]
             disk = np.column_stack(
                 [np.full(_CIRCLE.size, centre[0]), centre[1] + ring_y, centre[2] + ring_z]
             )
             self.current.set_verts([disk])
-            hit = np.linalg.norm(core.target[i] - core.segments[i, 6:9]) <= radius
+            hit = np.linalg.norm(centre - core.segments[i, 6:9]) <= radius
             self.current.set_facecolor("tab:green" if hit else "tab:red")
             self.current.set_visible(True)
-            state = f"target {core.index[i]}" + (" (hit)" if hit else "")
+            state = f"target {task['target_index']}" + (" (hit)" if hit else "")
         self.title.set_text(f"t = {time:6.2f} s   {state}   max M_F = {fatigue:4.1f} %MVC")
         self.canvas.draw()
         rgba = np.asarray(self.canvas.buffer_rgba())

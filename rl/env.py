@@ -368,7 +368,7 @@ class PointingEnv(gym.Env):
         """Positions of the targets of the current episode, shape (K, 3), m (seven on the
         ISO 9241-9 circle unless ``options["targets"]`` gave others)."""
         core = self._core
-        return core.targets[0, : core.n_targets[0]].copy()
+        return core.targets[0, : core.task["n_targets"][0]].copy()
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -400,10 +400,11 @@ class PointingEnv(gym.Env):
         core = self._core
         core.reset(0, self.np_random, options)
         MA, MF, MR = core.fatigue
+        task = core.task
         info = {
-            "resting": bool(core.resting[0]),
-            "target": core.target[0].copy(),
-            "target_index": int(core.index[0]),
+            "resting": bool(task["resting"][0]),
+            "target": task["target"][0].copy(),
+            "target_index": int(task["target_index"][0]),
             "time": 0.0,
             "fatigue": threecc.State(MA[0].copy(), MF[0].copy(), MR[0].copy()),
             "fingertip": core.segments[0, 6:9].copy(),
@@ -412,7 +413,7 @@ class PointingEnv(gym.Env):
             "anthropometry": core.anthropometry[0],
             "zone": core.zone[0],
             "schedule": core.schedule[0],
-            "switch_time": float(core.switch[0]),
+            "switch_time": float(task["switch_time"][0]),
         }
         return core.obs[0].copy(), info
 
@@ -448,7 +449,7 @@ class PointingEnv(gym.Env):
             raise gym.error.ResetNeeded("call reset() before step()")
         self._action[0] = check_action(action, (ACTION_SIZE,))
         core.step(self._action)
-        truncated = bool(core.done[0])
+        truncated = bool(core.task["done"][0])
         return core.obs[0].copy(), core.outputs["reward"].item(0), False, truncated, core.info(0)
 
     def render(self):

@@ -230,10 +230,11 @@ class PointingVectorEnv(gym.vector.VectorEnv):
             self._limit[free] = draws[free]
         core = self._core
         MA, MF, MR = core.fatigue
+        task = core.task
         info = {
-            "resting": core.resting.copy(),
-            "target": core.target.copy(),
-            "target_index": core.index.copy(),
+            "resting": task["resting"].copy(),
+            "target": task["target"].copy(),
+            "target_index": task["target_index"].copy(),
             "fatigue": threecc.State(MA.copy(), MF.copy(), MR.copy()),
             "fingertip": core.segments[:, 6:9].copy(),
             "q": core.q.copy(),
@@ -263,7 +264,7 @@ class PointingVectorEnv(gym.vector.VectorEnv):
         a = check_action(actions, (self.num_envs, ACTION_SIZE))
         core.step(a)
         reward = core.outputs["reward"].copy()
-        truncated = core.done | (core.steps >= self._limit)
+        truncated = core.task["done"] | (core.task["steps"] >= self._limit)
         terminated = np.zeros(self.num_envs, dtype=bool)
         info = self._step_info()
         if self.autoreset_mode is AutoresetMode.NEXT_STEP:
@@ -292,12 +293,12 @@ class PointingVectorEnv(gym.vector.VectorEnv):
         out = core.outputs
         info = {name: out[name].copy() for name in INFO_FIELDS}
         MA, MF, MR = core.fatigue
-        info["time"] = core.steps * core.dt
+        info["time"] = core.task["steps"] * core.dt
         info["shoulder_torque"] = core.torque.copy()
         info["target_load"] = core.load.copy()
         info["fatigue"] = threecc.State(MA.copy(), MF.copy(), MR.copy())
-        info["selected"] = core.selected.copy()
-        info["applied_torque"] = core.applied.copy()
+        info["selected"] = core.task["selected"].copy()
+        info["applied_torque"] = core.controller["applied"].copy()
         info["fingertip"] = core.segments[:, 6:9].copy()
         info["q"] = core.q.copy()
         info["v"] = core.v.copy()

@@ -47,8 +47,9 @@ def _out_of_reach(env, seed):
     # The nearest the fingertip comes: elbow flexed to 150°, by the law of cosines.
     upper, lower = a.upper_arm.length, a.lower_arm.length + a.hand.length
     nearest = np.sqrt(upper**2 + lower**2 - 2 * upper * lower * np.cos(np.radians(30.0)))
-    distance = np.linalg.norm(core.targets[0, : core.n_targets[0]], axis=1)
-    radius = core.radii[0, : core.n_targets[0]]
+    k = core.task["n_targets"][0]
+    distance = np.linalg.norm(core.targets[0, :k], axis=1)
+    radius = core.radii[0, :k]
     too_far = distance - radius > a.arm_length - REACH_MARGIN + 1e-12
     too_near = distance + radius < nearest + REACH_MARGIN - 1e-12
     return bool(np.any(too_far)), bool(np.any(too_near))

@@ -100,48 +100,35 @@ def test_training_draws_follow_table_4_1():
 
 
 def _locate(step, dt, periods, switch, first, targets):
+    """K.locate for environments at the given steps of one schedule; returns their task."""
     n = len(step)
     bounds = np.zeros((n, len(periods) + 1))
     bounds[:, 1:] = np.cumsum(periods)
-    nper = np.full(n, len(periods), dtype=np.int64)
-    period = np.zeros(n, dtype=np.int64)
-    target = np.zeros((n, 3))
-    radius = np.zeros(n)
-    resting = np.zeros(n, dtype=bool)
-    index = np.zeros(n, dtype=np.int64)
-    presentation = np.zeros(n, dtype=np.int64)
+    task = np.zeros(n, dtype=K.TASK)
+    task["steps"] = step
+    task["n_periods"] = len(periods)
+    task["switch_time"] = switch
+    task["order_length"] = 7
+    settings = np.zeros((), dtype=K.SETTINGS)
+    settings["dt"] = dt
     order = np.broadcast_to(iso_sequence(first, 7), (n, 7)).copy()
     radii = np.broadcast_to(0.01 * np.arange(1.0, 8.0), (n, 7)).copy()
-    K.locate(
-        np.asarray(step, dtype=np.int64),
-        dt,
-        bounds,
-        nper,
-        period,
-        np.full(n, switch),
-        order,
-        np.full(n, 7, dtype=np.int64),
-        targets,
-        radii,
-        target,
-        radius,
-        resting,
-        index,
-        presentation,
-    )
-    return index, resting, target, radius, presentation
+    K.locate(task, settings, bounds, order, targets, radii)
+    return task
 
 
 def test_kernel_switches_targets_every_switch_time_and_rests():
     targets = np.broadcast_to(np.arange(21.0).reshape(1, 7, 3), (96, 7, 3)).copy()
     # Periods: 6.5 s pointing, 2 s rest, 1 s pointing; switch 1.3 s, dt 0.1 s, first target 2.
-    index, resting, target, radius, presentation = _locate(
-        np.arange(96), 0.1, [6.5, 2.0, 1.0], 1.3, 2, targets
-    )
+    task = _locate(np.arange(96), 0.1, [6.5, 2.0, 1.0], 1.3, 2, targets)
+    index, resting, target = task["target_index"], task["resting"], task["target"]
+    radius, presentation = task["radius"], task["presentation"]
     expected = [2] * 13 + [6] * 13 + [3] * 13 + [0] * 13 + [4] * 13 + [-1] * 20 + [2] * 10
     assert index[:95].tolist() == expected
     assert resting[65:85].all() and not resting[:65].any() and not resting[85:95].any()
     assert index[95] == -1 and resting[95]  # the schedule is over at 9.5 s
+    assert task["done"].tolist() == [False] * 95 + [True]
+    assert task["period"][95] == 3 and task["period"][:65].max() == 0
     np.testing.assert_array_equal(target[0], [6.0, 7.0, 8.0])  # target 2's position
     np.testing.assert_array_equal(target[70], [0.0, 0.0, 0.0])
     # Each shown target's own radius (target k has radius 0.01 (k + 1) here), 0 while resting.
@@ -154,7 +141,8 @@ def test_kernel_switches_targets_every_switch_time_and_rests():
     assert presentation[70] == -1 and len(set(presentation[:95].tolist())) == 7
 
 
-# K.reward's settings in the reward tests (the fields of a K.REWARD_SETTINGS record but tau_F),
+# K.reward's settings in the reward tests (fields of a K.SETTINGS record; tau_F and the effort
+# model are arguments of _reward, the controller's and the observation's settings are zero),
 # PointingEnv's defaults: dt 0.05 s, tau_P = 0.15 m (not relative to the width), omega_P = 100
 # and omega_F = 0.01 (so rho = rho_P + 1e-4 rho_F), and none of the controller's costs, the
 # slow-hit rule or the selection bonus; the targets have 5 cm radius.
@@ -185,10 +173,11 @@ REWARD_OUTPUTS = (
 def _reward(
     fingertip, torque, load, active, tmax, target, resting, mode, tau_f, radius=0.05, **given
 ):
-    """K.effort, then K.reward with `given` (settings or K.reward's own array arguments) in
-    place of REWARD_SETTINGS and of the defaults below; returns the effort and the outputs."""
+    """K.effort, then K.reward with `given` (settings or the arrays below) in place of
+    REWARD_SETTINGS and of the defaults below; returns the effort and the outputs. A given
+    `selected` array receives the selection flags the kernel sets."""
     n = len(fingertip)
-    settings = {**REWARD_SETTINGS, "tau_f": tau_f}
+    settings = {**REWARD_SETTINGS, "tau_f": tau_f, "effort_mode": mode}
     arrays = {
         "fingertip_before": fingertip,  # no motion over the step
         "applied": np.zeros((n, 4)),
@@ -197,14 +186,27 @@ def _reward(
     }
     unknown = set(given) - set(settings) - set(arrays)
     assert not unknown, f"K.reward has no setting or argument {unknown}"
-    assert sorted(settings) == sorted(K.REWARD_SETTINGS.names)
+    assert set(settings) <= set(K.SETTINGS.names)
     settings.update((k, v) for k, v in given.items() if k in settings)
     arrays.update((k, v) for k, v in given.items() if k in arrays)
-    record = np.array(tuple(settings[k] for k in K.REWARD_SETTINGS.names), K.REWARD_SETTINGS)
+    record = np.zeros((), dtype=K.SETTINGS)
+    for name, value in settings.items():
+        record[name] = value
+    controller = np.zeros(n, dtype=K.CONTROLLER)
+    controller["mvt"][:, 0] = tmax  # T_max, the shoulder's MVT
+    controller["applied"], controller["previous"] = arrays["applied"], arrays["previous"]
+    task = np.zeros(n, dtype=K.TASK)
+    task["target"], task["radius"], task["resting"] = target, radius, resting
+    task["selected"] = arrays["selected"]
     out = np.zeros(n, dtype=K.STEP)
-    out["target"], out["radius"], out["resting"] = target, radius, resting
-    K.effort(mode, torque, load, active, tmax, out)
-    K.reward(fingertip, **arrays, settings=record, out=out)
+    out["fingertip_before"] = arrays["fingertip_before"]
+    K.effort(torque, load, active, controller, record, out)
+    K.reward(fingertip, controller, task, record, out)
+    arrays["selected"][:] = task["selected"]
+    # The shown target is recorded in the step's outputs.
+    np.testing.assert_array_equal(out["target"], task["target"])
+    assert out["radius"].tolist() == task["radius"].tolist()
+    assert out["resting"].tolist() == task["resting"].tolist()
     return out["effort"].copy(), *(out[name].copy() for name in REWARD_OUTPUTS)
 
 
@@ -318,18 +320,20 @@ def test_selection_pays_once_per_presentation_and_shaping_telescopes():
     # -Φ(s0) + γ^T Φ(s_T) whatever the path (Ng et al. 1999).
     rng = np.random.default_rng(0)
     gamma, tau_p = 0.99, 0.15
-    potential = np.array([np.exp(-0.09 / tau_p**2)])  # the start 0.3 m from the target
-    start = potential[0]
-    shown = np.zeros(n, dtype=np.int64)
-    selected = np.ones(n, dtype=bool)
+    task = np.zeros(n, dtype=K.TASK)  # the target at the origin, shown, selected
+    task["potential"] = np.exp(-0.09 / tau_p**2)  # the start 0.3 m from the target
+    start = task["potential"][0]
+    task["selected"] = True
+    settings = np.zeros((), dtype=K.SETTINGS)
+    settings["tau_p"], settings["shaping_gamma"] = tau_p, gamma
+    settings["omega_p"], settings["selection_bonus"] = 100.0, 1.0  # scale 0.01 · 100 · 1 = 1
     total, discount = 0.0, 1.0
     for step in range(50):
         tip = rng.uniform(-0.3, 0.3, (n, 3))
         out = np.zeros(n, dtype=K.STEP)  # the step's reward and shaping
-        presentation = np.array([1 if step < 25 else 2])  # two presentations
-        K.shape(tip, target, np.zeros(n, dtype=bool), presentation, shown, selected,
-                tau_p, 1.0, gamma, potential, out)  # fmt: skip
-        assert not selected[0] and shown[0] == presentation[0]
+        task["presentation"] = 1 if step < 25 else 2  # two presentations
+        K.shape(tip, task, settings, out)
+        assert not task["selected"][0] and task["shown"][0] == task["presentation"][0]
         assert out["reward"][0] == out["reward_shaping"][0]
         total += discount * out["reward_shaping"][0]
         discount *= gamma

@@ -126,7 +126,7 @@ def test_schedule_end_truncates_and_next_step_mode_resets_on_the_next_call():
     assert truncated.tolist() == [True, False]
     _, reward, _, truncated, _ = envs.step(zero)
     assert reward[0] == 0.0 and not truncated.any()
-    assert envs._core.steps[0] == 0 and envs._core.steps[1] == 21
+    assert envs._core.task["steps"].tolist() == [0, 21]
 
 
 def _episode_ends(envs, steps):
