@@ -432,7 +432,7 @@ class PointingCore:
         self.radii = np.zeros((n, N_TARGETS))
         self.order = np.zeros((n, N_TARGETS), dtype=np.int64)
         # Outputs of the last step: the observation, and per environment the target shown
-        # during the step, the reward and its terms (rl._kernels.STEP, by field name).
+        # during the step, the reward and its terms, the fingertip at its start (rl._kernels.STEP).
         self.obs = np.zeros((n, self.obs_low.size), dtype=np.float32)
         self.outputs = np.zeros(n, dtype=K.STEP)
         self.outputs["distance"] = np.nan
@@ -811,9 +811,9 @@ class PointingCore:
 
     def score(self) -> None:
         """The reward and its terms, for the target shown during the step (in `outputs`)."""
-        fingertip = self.segments[:, 6:9]
-        K.effort(self.torque, self.load, self._active, self.controller, self.settings, self.outputs)
-        K.reward(fingertip, self.controller, self.task, self.settings, self.outputs)
+        out = self.outputs
+        K.effort(self.torque, self.load, self._active, self.controller, self.settings, out)
+        K.reward(self.segments[:, 6:9], self.controller, self.task, self.settings, out)
 
     def advance_clock(self) -> None:
         """One step on the clock, the target of the next step, `done`, the observation."""
