@@ -454,6 +454,15 @@ class PointingCore:
         return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
 
     def __setstate__(self, state):
+        # Into a fresh core (rl.snapshot.restore), a state that lacks some of its attributes
+        # was saved by another layout of the core (older code): refuse it, rather than resume
+        # from a mix of the saved state and the fresh one's.
+        missing = set(self.__dict__) - set(state) - set(self._VIEWS)
+        if missing:
+            raise ValueError(
+                f"the saved environment state has no {', '.join(sorted(missing))}: it was "
+                "saved by another version of rl and cannot be restored by this one"
+            )
         self.__dict__.update(state)
         self._make_views()
 

@@ -229,6 +229,19 @@ def test_new_array_and_plain_attributes_are_picked_up_without_change():
     assert restored._core.noise_options == envs._core.noise_options
 
 
+def test_a_state_saved_by_another_layout_of_the_core_is_refused():
+    # A checkpoint of older code holds the core's state under other names (no `task` record):
+    # restoring it would leave the fresh core's task as it is, so it must fail instead.
+    envs = _pointing()
+    envs.reset(seed=0)
+    tree = snapshot.capture(envs)
+    core = envs._core
+    del core.task
+    with pytest.raises(ValueError, match="has no task: it was saved by another version"):
+        snapshot.restore(_through_a_file(snapshot.capture(envs)), _pointing())
+    assert snapshot.restore(_through_a_file(tree), _pointing())._core.task.shape == (3,)
+
+
 def test_an_attribute_of_an_unknown_type_fails_loudly_naming_it():
     envs = _pointing()
     envs.reset(seed=0)
