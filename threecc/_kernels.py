@@ -379,21 +379,9 @@ def step_many(MA, MF, MR, TL, dt, F, R, holding, resting, LD, LR, out_MA, out_MF
 
 
 @_jit
-def simulate_exact(t, load, MA0, MF0, F, R, holding, resting, LD, LR):
-    n = t.size
-    MA = np.empty(n)
-    MF = np.empty(n)
-    MA[0], MF[0] = MA0, MF0
-    ma, mf = MA0, MF0
-    for i in range(n - 1):
-        ma, mf = advance(ma, mf, load[i], t[i + 1] - t[i], F, R, holding, resting, LD, LR)
-        ma, mf, _ = project(ma, mf)
-        MA[i + 1], MF[i + 1] = ma, mf
-    return MA, MF
-
-
-@_jit
-def simulate_euler(t, load, MA0, MF0, F, R, holding, resting, LD, LR):
+def simulate(t, load, MA0, MF0, exact, F, R, holding, resting, LD, LR):
+    """The state at the sample times `t` under the load held over each interval: propagated
+    exactly and projected onto the feasible set (`exact`), or by one forward-Euler step."""
     n = t.size
     MA = np.empty(n)
     MF = np.empty(n)
@@ -401,8 +389,12 @@ def simulate_euler(t, load, MA0, MF0, F, R, holding, resting, LD, LR):
     ma, mf = MA0, MF0
     for i in range(n - 1):
         dt = t[i + 1] - t[i]
-        dMA, dMF = scalar_derivatives(ma, mf, load[i], F, R, holding, resting, LD, LR)
-        ma += dt * dMA
-        mf += dt * dMF
+        if exact:
+            ma, mf = advance(ma, mf, load[i], dt, F, R, holding, resting, LD, LR)
+            ma, mf, _ = project(ma, mf)
+        else:
+            dMA, dMF = scalar_derivatives(ma, mf, load[i], F, R, holding, resting, LD, LR)
+            ma += dt * dMA
+            mf += dt * dMF
         MA[i + 1], MF[i + 1] = ma, mf
     return MA, MF

@@ -253,7 +253,7 @@ def simulate(
 
 
 def _simulate_exact(t, load, params, MA0, MF0, rtol, atol):
-    return _kernels.simulate_exact(t, load, MA0, MF0, *model_constants(params))
+    return _kernels.simulate(t, load, MA0, MF0, True, *model_constants(params))
 
 
 def _simulate_euler(t, load, params, MA0, MF0, rtol, atol):
@@ -265,7 +265,7 @@ def _simulate_euler(t, load, params, MA0, MF0, rtol, atol):
             f"(1/(L + F)); the longest step is {dt.max():.4g} s. Use method='exact' "
             "or a finer time grid."
         )
-    return _kernels.simulate_euler(t, load, MA0, MF0, *model_constants(params))
+    return _kernels.simulate(t, load, MA0, MF0, False, *model_constants(params))
 
 
 def _simulate_scipy(t, load, params, MA0, MF0, rtol, atol):

@@ -212,27 +212,19 @@ def _fit_figure(result):
                 model = result.predict(t, i, kind)
             top.plot(t, model, color=colours[i], lw=1.5, label=f"{prefix}model")
             mask = (result.kinds == kind) & (result.recording == i)
+            # A dense recording as a line, a sparse one as markers.
             dense = mask.sum() > 200
+            style = {"ls": "-" if dense else "none", "marker": "none" if dense else "o", "lw": 0.6}
             top.plot(
                 result.times[mask],
                 result.data[mask],
-                ls="-" if dense else "none",
-                marker="none" if dense else "o",
                 ms=4,
-                lw=0.6,
                 alpha=0.6 if dense else 1.0,
                 color="k" if dense else colours[i],
                 label=f"{prefix}data",
+                **style,
             )
-            bottom.plot(
-                result.times[mask],
-                result.residuals[mask],
-                ls="-" if dense else "none",
-                marker="none" if dense else "o",
-                ms=3,
-                lw=0.6,
-                color=colours[i],
-            )
+            bottom.plot(result.times[mask], result.residuals[mask], ms=3, color=colours[i], **style)
         bottom.axhline(0.0, color="0.5", lw=0.8)
         top.set_ylabel(units[kind])
         bottom.set_ylabel("residual")

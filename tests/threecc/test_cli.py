@@ -75,7 +75,10 @@ def ratings(tmp_path):
 def test_fit_prints_a_table_and_writes_json_and_plot(exe, ratings, tmp_path):
     result = run(exe, "fit", ratings, "--out", "fit.json", "--plot", "fit.png", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    assert result.stderr == ""
+    # Nothing on stderr but, on a loaded machine where the fit takes over PROGRESS_AFTER, the
+    # progress lines.
+    noise = [x for x in result.stderr.splitlines() if not x.startswith("threecc fit: model ")]
+    assert noise == []
     table = result.stdout
     assert "parameter" in table and "95 % CI" in table and "RMSE" in table
     document = json.loads((tmp_path / "fit.json").read_text())
