@@ -28,7 +28,7 @@ from validation.layout_study import (
     ranking,
     run_layout,
 )
-from validation.protocol import SHIPPED_POLICY
+from validation.protocol import GENERALIST_POLICY, SHIPPED_POLICY
 
 LAYOUTS = Path(validation.__file__).parent / "layouts"
 
@@ -186,8 +186,9 @@ def test_the_command_writes_a_self_contained_report(tmp_path, capsys):
     assert {"checks.csv", "borg.png", "effort_map.png", "ranking.png"} <= names
     for path in out.iterdir():
         assert stat.S_IMODE(path.stat().st_mode) & 0o644 == 0o644
+    # The report names the policy the command used: by default the generalist.
     page = (out / "report.html").read_text()
-    revision = json.loads((SHIPPED_POLICY / "run.json").read_text())["git_revision"]
+    revision = json.loads((GENERALIST_POLICY / "run.json").read_text())["git_revision"]
     assert revision in page and "data:image/png;base64," in page
     assert "consumed_endurance_pct" in page and "Definitions" in page
     assert "NOT MET" in page and 'src="http' not in page

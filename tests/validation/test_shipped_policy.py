@@ -38,7 +38,6 @@ GENERALIST = {
     "within_reach": True,
     "bodies": "male:0.5,stature=1.45-2.00,mass=40-120",
     "hit_bonus": 3.0,
-    "change_cost": 4800,
 }
 #: Jang et al.'s recorded person through validation.kinematics (docs/humanlike.rst).
 PERSON_PEAK_SPEED = 0.534  # m/s
@@ -139,10 +138,10 @@ def test_the_shipped_policy_meets_the_human_like_issues_protocol_goals():
     assert row["rest_segment_speed_m_s"] <= 0.05
 
 
-@pytest.mark.benchmark
 def test_the_shipped_generalist_meets_every_goal_of_the_layout_issue():
-    # The layout issue's goals for the generalist (validation.generalist). Not met today,
-    # measured in docs/layouts.rst: the held-out layouts' hit rate (0.81 against 0.9).
+    # The layout issue's goals for the generalist (validation.generalist): within 10 % of the
+    # specialist on the protocol, >= 0.9 of the held-out layouts' targets hit, the participant's
+    # body under his MVT and within 1.5 of the recording's final Borg CR10 (docs/layouts.rst).
     from validation.generalist import run_generalist
     from validation.recorded import default_recording
 

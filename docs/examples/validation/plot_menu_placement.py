@@ -96,6 +96,7 @@ print(
 )
 
 # %%
-# These are predictions of a simulated user (not ratings of people): it moves at about a
-# person's speed and lets its arm hang in the rests, but misses more small and far targets
-# than people do (:ref:`generalist`), and only the shoulder enters the Borg estimate.
+# These are predictions of a simulated user (not ratings of people): it lets its arm hang in
+# the rests but moves faster than a person (about 0.3 s from a target's switch to its hit,
+# people 0.7 s), misses more small and high targets than people do (:ref:`generalist`), and
+# only the shoulder enters the Borg estimate.
