@@ -269,12 +269,17 @@ def test_torque_follows_theirs(ours, recording, jang_result):
 
 @pytest.fixture(scope="module")
 def comparison(ours, jang_result):
+    return _against_theirs(ours, jang_result)
+
+
+def _against_theirs(result, jang_result):
+    """Our torque and fatigue beside their library's output (theirs start at our fifth frame)."""
     theirs = jang_result.torque
-    mine = ours.torque_norm[4:]
+    mine = result.torque_norm[4:]
     return {
         "correlation": np.corrcoef(mine, theirs)[0, 1],
         "median_ratio": np.median(mine / theirs),
-        "final_MF_ratio": ours.fatigue.MF[-1] / jang_result.MF[-1],
+        "final_MF_ratio": result.fatigue.MF[-1] / jang_result.MF[-1],
     }
 
 
@@ -285,13 +290,7 @@ def two_link(recording, jang_result):
     result = mocap.analyse_recording(
         Arm(person), recording, params=threecc.Params.preset("jang2017")
     )
-    theirs = jang_result.torque
-    mine = result.torque_norm[4:]
-    return {
-        "correlation": np.corrcoef(mine, theirs)[0, 1],
-        "median_ratio": np.median(mine / theirs),
-        "final_MF_ratio": result.fatigue.MF[-1] / jang_result.MF[-1],
-    }
+    return _against_theirs(result, jang_result)
 
 
 def test_full_arm_is_heavier_than_their_estimate(comparison):

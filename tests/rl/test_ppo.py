@@ -268,15 +268,19 @@ def test_thesis_preset_is_the_thesis():
 # ----------------------------------------------------------------------------------------------
 # Rollout
 # ----------------------------------------------------------------------------------------------
+def _counter_envs(n):
+    return gym.make_vec(
+        "test_ppo/Counter-v0", n, "sync", vector_kwargs={"autoreset_mode": "SameStep"}
+    )
+
+
 def _carry_for(envs, obs):
     n = envs.num_envs
     return _Carry(obs, np.zeros(n), np.zeros(n, np.int64), np.zeros(n))
 
 
 def test_rollout_keeps_unclipped_actions_and_clips_at_the_env():
-    envs = gym.make_vec(
-        "test_ppo/Counter-v0", 4, "sync", vector_kwargs={"autoreset_mode": "SameStep"}
-    )
+    envs = _counter_envs(4)
     obs, _ = envs.reset(seed=0)
     network = ActorCritic(2, 1, [-1.0], [1.0], init_action_std=3.0, normalize_obs=False)
     carry = _carry_for(envs, obs)
@@ -295,9 +299,7 @@ def test_rollout_keeps_unclipped_actions_and_clips_at_the_env():
 
 
 def test_rollout_bootstraps_truncations_only():
-    envs = gym.make_vec(
-        "test_ppo/Counter-v0", 3, "sync", vector_kwargs={"autoreset_mode": "SameStep"}
-    )
+    envs = _counter_envs(3)
     obs, _ = envs.reset(seed=0)
     network = ActorCritic(2, 1, [-1.0], [1.0], init_action_std=1.0, normalize_obs=False)
     carry = _carry_for(envs, obs)
@@ -445,10 +447,9 @@ def test_state_dict_round_trip_continues_identically():
     first.iterate()
     second = from_state_dict(state_dict(first))
     second.learn()
-    for (name, p), q in zip(
-        straight.network.state_dict().items(), second.network.state_dict().values(), strict=True
-    ):
-        assert torch.equal(p, q), name
+    torch.testing.assert_close(
+        second.network.state_dict(), straight.network.state_dict(), rtol=0, atol=0
+    )
     with pytest.raises(ValueError, match="not a PPO checkpoint"):
         from_state_dict({"format": "something else"})
 

@@ -79,7 +79,6 @@ def test_checkpointed_pointing_run_continues_identically():
     first.iterate()
     second = from_state_dict(state_dict(first))
     second.learn()
-    for (name, p), q in zip(
-        straight.network.state_dict().items(), second.network.state_dict().values(), strict=True
-    ):
-        assert torch.equal(p, q), name
+    torch.testing.assert_close(
+        second.network.state_dict(), straight.network.state_dict(), rtol=0, atol=0
+    )
