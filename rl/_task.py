@@ -235,12 +235,13 @@ class Schedule:
     def __post_init__(self) -> None:
         pointing = self._durations(self.pointing, "pointing", allow_zero=False)
         rests = self._durations(self.rests, "rests", allow_zero=True)
+        # Messages name the field as a layout file does (rl.layout builds its schedule here).
         if not pointing:
-            raise ValueError("schedule pointing must hold at least one period")
+            raise ValueError("pointing: must hold at least one period (s)")
         if len(rests) not in (len(pointing), len(pointing) - 1):
             raise ValueError(
-                f"schedule rests must have as many entries as pointing ({len(pointing)}) "
-                f"or one fewer, got {len(rests)}"
+                f"rests: must have as many entries as pointing ({len(pointing)}) or one fewer, "
+                f"got {len(rests)}"
             )
         object.__setattr__(self, "pointing", pointing)
         object.__setattr__(self, "rests", rests)

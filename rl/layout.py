@@ -331,14 +331,7 @@ def layout_from_dict(data: Mapping, *, name: str = "layout") -> Layout:
     switch = _number(data["switch_time"], "switch_time", *SWITCH_RANGE, "s")
     pointing = _periods(data["pointing"], "pointing", 0.5)
     rests = _periods(data["rests"], "rests", 0.0)
-    if not pointing:
-        raise ValueError("pointing: must hold at least one period (s)")
-    if len(rests) not in (len(pointing), len(pointing) - 1):
-        raise ValueError(
-            f"rests: must have as many entries as pointing ({len(pointing)}) or one fewer, "
-            f"got {len(rests)}"
-        )
-    schedule = Schedule(tuple(pointing), tuple(rests), switch)
+    schedule = Schedule(tuple(pointing), tuple(rests), switch)  # checks their counts
     return Layout(
         name=layout_name.strip(),
         positions=positions,

@@ -56,7 +56,7 @@ def test_protocol_schedules_match_the_thesis():
     ("kwargs", "match"),
     [
         ({"pointing": [10, -1], "rests": [5]}, r"pointing\[1\]"),
-        ({"pointing": [10], "rests": [5, 5]}, "rests must have as many"),
+        ({"pointing": [10], "rests": [5, 5]}, "rests: must have as many"),
         ({"pointing": [], "rests": []}, "at least one"),
         ({"pointing": [10], "rests": [float("nan")]}, r"rests\[0\]"),
         ({"pointing": [10], "rests": [5], "switch_time": 0}, "switch_time"),
