@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from threecc.checks import positive
+
 SEXES = ("male", "female")
 
 # de Leva (1996), J Biomech 29(9):1223-1230, doi:10.1016/0021-9290(95)00178-6, Table 4, as
@@ -37,15 +39,6 @@ THESIS_SHOULDER_MVT = {"male": (54.9, 1.0), "female": (29.2, 1.0)}
 THESIS_ELBOW_OFFSET = (0.0, 10.0)  # N·m: elbow MVT = shoulder MVT + U(low, high)
 # Without a measured elbow MVT, the mean of the thesis's offset distribution is used.
 DEFAULT_ELBOW_OFFSET = 0.5 * (THESIS_ELBOW_OFFSET[0] + THESIS_ELBOW_OFFSET[1])
-
-
-def _positive(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    value = float(value)
-    if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return value
 
 
 def _check_sex(sex) -> str:
@@ -86,9 +79,9 @@ class Segment:
     inertia: tuple[float, float, float]
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "length", _positive("Segment.length", self.length))
+        object.__setattr__(self, "length", positive(self.length, "Segment.length"))
         massless = not isinstance(self.mass, bool) and self.mass == 0
-        mass = 0.0 if massless else _positive("Segment.mass", self.mass)
+        mass = 0.0 if massless else positive(self.mass, "Segment.mass")
         object.__setattr__(self, "mass", mass)
         com = float(self.com)
         if not (math.isfinite(com) and 0.0 <= com <= self.length):
@@ -105,7 +98,7 @@ class Segment:
             object.__setattr__(self, "inertia", inertia)
             return
         for value in inertia:
-            _positive("Segment.inertia", value)
+            positive(value, "Segment.inertia")
         a, b, c = inertia
         # A physical body satisfies I_a <= I_b + I_c for every permutation.
         if max(inertia) > (a + b + c - max(inertia)) * (1.0 + 1e-12):
@@ -131,8 +124,8 @@ class Segment:
         table = DE_LEVA[_check_sex(sex)]
         if name not in table:
             raise ValueError(f"name must be one of {tuple(table)}, got {name!r}")
-        body_mass = _positive("body_mass", body_mass)
-        length = _positive(name, length)
+        body_mass = positive(body_mass, "body_mass")
+        length = positive(length, name)
         row = table[name]
         mass = row["mass"] * body_mass
         inertia = tuple(mass * (r * length) ** 2 for r in row["radii"])
@@ -185,14 +178,14 @@ class Anthropometry:
 
     def __post_init__(self) -> None:
         _check_sex(self.sex)
-        object.__setattr__(self, "body_mass", _positive("body_mass", self.body_mass))
+        object.__setattr__(self, "body_mass", positive(self.body_mass, "body_mass"))
         for name in ("upper_arm", "lower_arm", "hand"):
             if not isinstance(getattr(self, name), Segment):
                 raise ValueError(
                     f"{name} must be a Segment, got {type(getattr(self, name)).__name__}"
                 )
-        object.__setattr__(self, "shoulder_mvt", _positive("shoulder_mvt", self.shoulder_mvt))
-        object.__setattr__(self, "elbow_mvt", _positive("elbow_mvt", self.elbow_mvt))
+        object.__setattr__(self, "shoulder_mvt", positive(self.shoulder_mvt, "shoulder_mvt"))
+        object.__setattr__(self, "elbow_mvt", positive(self.elbow_mvt, "elbow_mvt"))
         extra = self.hand_extra_mass
         if isinstance(extra, bool) or not isinstance(extra, (int, float, np.floating)):
             raise ValueError(f"hand_extra_mass must be a number, got {extra!r}")
@@ -252,8 +245,8 @@ class Anthropometry:
         (1.9268, 0.0761, 62.2)
         """
         _check_sex(sex)
-        body_mass = _positive("body_mass", body_mass)
-        shoulder_mvt = _positive("shoulder_mvt", shoulder_mvt)
+        body_mass = positive(body_mass, "body_mass")
+        shoulder_mvt = positive(shoulder_mvt, "shoulder_mvt")
         if elbow_mvt is None:
             elbow_mvt = shoulder_mvt + DEFAULT_ELBOW_OFFSET
         segments = {

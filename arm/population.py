@@ -29,7 +29,6 @@ follow body size (see ``docs/layouts.rst``).
 from __future__ import annotations
 
 import json
-import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -44,6 +43,7 @@ from arm._anthropometry import (
     THESIS_SHOULDER_MVT,
     Anthropometry,
 )
+from threecc.checks import in_range
 
 #: Segment length / stature: de Leva (1996) Table 1, male means at stature 1741 mm: upper
 #: arm (shoulder to elbow joint centre) 281.7 mm, forearm (elbow to wrist joint centre)
@@ -113,22 +113,13 @@ class Person:
                 "Person.anthropometry must be an arm.Anthropometry, "
                 f"got {type(self.anthropometry).__name__}"
             )
-        stature = _number(self.stature, "Person.stature", 1.0, 2.5, "m")
+        stature = in_range(self.stature, "Person.stature", 1.0, 2.5, "m")
         object.__setattr__(self, "stature", stature)
 
     @property
     def reach(self) -> float:
         """Shoulder to fingertip with the arm straight, m."""
         return self.anthropometry.arm_length
-
-
-def _number(value, name: str, low: float, high: float, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}: must be a number ({unit}), got {value!r}")
-    x = float(value)
-    if not (math.isfinite(x) and low <= x <= high):
-        raise ValueError(f"{name}: must be {low:g} to {high:g} {unit}, got {value!r}")
-    return x
 
 
 def from_stature(
@@ -161,8 +152,8 @@ def from_stature(
     """
     if sex not in SEXES:
         raise ValueError(f"sex: must be one of {SEXES}, got {sex!r}")
-    stature = _number(stature, "stature", 1.0, 2.5, "m")
-    body_mass = _number(body_mass, "body_mass", 30.0, 200.0, "kg")
+    stature = in_range(stature, "stature", 1.0, 2.5, "m")
+    body_mass = in_range(body_mass, "body_mass", 30.0, 200.0, "kg")
     lengths = {name: ratio * stature for name, ratio in LENGTH_RATIOS.items()}
     anthropometry = Anthropometry.from_de_leva(
         sex, body_mass, shoulder_mvt=shoulder_mvt, elbow_mvt=elbow_mvt, **lengths
@@ -293,7 +284,7 @@ class PopulationSpec:
 
     def people(self) -> list[Person]:
         """The population: men first, then women; per person stature, mass, then strength."""
-        male = _number(self.male, "male", 0.0, 1.0, "(fraction)")
+        male = in_range(self.male, "male", 0.0, 1.0, "(fraction)")
         n = _count(self.n, "n")
         rng = np.random.default_rng(_seed(self.seed))
         n_male = round(male * n)
@@ -318,7 +309,7 @@ class PopulationSpec:
         ('male', True, 70.0)
         """
         if sex is None:
-            male = _number(self.male, "male", 0.0, 1.0, "(fraction)")
+            male = in_range(self.male, "male", 0.0, 1.0, "(fraction)")
             sex = "male" if rng.random() < male else "female"
         elif sex not in SEXES:
             raise ValueError(f"sex: must be one of {SEXES}, got {sex!r}")
@@ -468,7 +459,7 @@ def _population_spec(part: str, male: str, fields: dict[str, str], **counts) -> 
             f"population {part!r}: male: must be a fraction 0 to 1, got {male!r}"
         ) from None
     return PopulationSpec(
-        male=_number(fraction, f"population {part!r}: male", 0.0, 1.0, "(fraction)"),
+        male=in_range(fraction, f"population {part!r}: male", 0.0, 1.0, "(fraction)"),
         stature=Draw.parse(fields.get("stature", "p5-p95"), f"population {part!r}: stature"),
         mass=Draw.parse(fields.get("mass", "p5-p95"), f"population {part!r}: mass"),
         **counts,
@@ -559,10 +550,10 @@ def read_population(path: str | Path) -> list[Person]:
         if sex not in SEXES:
             raise ValueError(f"{where}.sex: must be one of {SEXES}, got {sex!r}")
         shoulder = entry.get("shoulder_mvt", THESIS_SHOULDER_MVT[sex][0])
-        shoulder = _number(shoulder, f"{where}.shoulder_mvt", 5.0, 300.0, "N·m")
+        shoulder = in_range(shoulder, f"{where}.shoulder_mvt", 5.0, 300.0, "N·m")
         elbow = entry.get("elbow_mvt")
         if elbow is not None:
-            elbow = _number(elbow, f"{where}.elbow_mvt", 5.0, 300.0, "N·m")
+            elbow = in_range(elbow, f"{where}.elbow_mvt", 5.0, 300.0, "N·m")
         label = entry.get("label")
         if label is not None and (not isinstance(label, str) or not label):
             raise ValueError(f"{where}.label: must be a non-empty string")

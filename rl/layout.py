@@ -43,6 +43,7 @@ from rl._task import (
     outside_reach,
     target_positions,
 )
+from threecc.checks import in_range
 
 #: The frames a layout's positions may be given in.
 FRAMES = ("shoulder", "eye")
@@ -236,20 +237,11 @@ def _sequence(values, n_targets: int, name: str) -> tuple[int, ...]:
 
 
 # --------------------------------------------------------------------------- reading
-def _number(value, name: str, low: float, high: float, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name}: must be a number ({unit}), got {value!r}")
-    x = float(value)
-    if not (math.isfinite(x) and low <= x <= high):
-        raise ValueError(f"{name}: must be {low:g} to {high:g} {unit}, got {value!r}")
-    return x
-
-
 def _vector(value, name: str) -> list[float]:
     if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 3:
         raise ValueError(f"{name}: must be [x, y, z] (m), got {value!r}")
     return [
-        _number(v, f"{name}.{axis}", -COORDINATE_LIMIT, COORDINATE_LIMIT, "m")
+        in_range(v, f"{name}.{axis}", -COORDINATE_LIMIT, COORDINATE_LIMIT, "m")
         for axis, v in zip("xyz", value, strict=True)
     ]
 
@@ -313,7 +305,7 @@ def layout_from_dict(data: Mapping, *, name: str = "layout") -> Layout:
         raise ValueError(f"frame: must be one of {', '.join(FRAMES)}, got {frame!r}")
     default_width = None
     if "width" in data:
-        default_width = _number(data["width"], "width", *WIDTH_RANGE, "m")
+        default_width = in_range(data["width"], "width", *WIDTH_RANGE, "m")
 
     if ("targets" in data) == ("circle" in data):
         raise ValueError("give either 'targets' (a list) or 'circle' (an ISO 9241-9 circle)")
@@ -328,7 +320,7 @@ def layout_from_dict(data: Mapping, *, name: str = "layout") -> Layout:
     for key in ("switch_time", "pointing", "rests"):
         if key not in data:
             raise ValueError(f"{key}: missing")
-    switch = _number(data["switch_time"], "switch_time", *SWITCH_RANGE, "s")
+    switch = in_range(data["switch_time"], "switch_time", *SWITCH_RANGE, "s")
     pointing = _periods(data["pointing"], "pointing", 0.5)
     rests = _periods(data["rests"], "rests", 0.0)
     schedule = Schedule(tuple(pointing), tuple(rests), switch)  # checks their counts
@@ -360,7 +352,7 @@ def _targets(entries, default_width):
             raise ValueError(f"{where}.position: missing")
         positions.append(_vector(entry["position"], f"{where}.position"))
         if "width" in entry:
-            widths.append(_number(entry["width"], f"{where}.width", *WIDTH_RANGE, "m"))
+            widths.append(in_range(entry["width"], f"{where}.width", *WIDTH_RANGE, "m"))
         elif default_width is not None:
             widths.append(default_width)
         else:
@@ -383,12 +375,12 @@ def _circle(circle, default_width):
     x, y, z = _vector(circle["centre"], "circle.centre")
     if x <= 0:
         raise ValueError(f"circle.centre.x: must be > 0 m (in front), got {x!r}")
-    amplitude = _number(circle.get("amplitude", AMPLITUDE), "circle.amplitude", 0.02, 1.5, "m")
+    amplitude = in_range(circle.get("amplitude", AMPLITUDE), "circle.amplitude", 0.02, 1.5, "m")
     count = circle.get("count", 7)
     if isinstance(count, bool) or not isinstance(count, int) or not 2 <= count <= MAX_TARGETS:
         raise ValueError(f"circle.count: must be an integer 2 to {MAX_TARGETS}, got {count!r}")
     if "width" in circle:
-        width = _number(circle["width"], "circle.width", *WIDTH_RANGE, "m")
+        width = in_range(circle["width"], "circle.width", *WIDTH_RANGE, "m")
     elif default_width is not None:
         width = default_width
     else:
@@ -460,7 +452,7 @@ def random_order(n_targets: int, length: int, seed: int) -> tuple[int, ...]:
 def _periods(values, name: str, low: float) -> list[float]:
     if not isinstance(values, Sequence) or isinstance(values, str):
         raise ValueError(f"{name}: must be a list of durations (s), got {values!r}")
-    return [_number(v, f"{name}[{k}]", low, PERIOD_MAX, "s") for k, v in enumerate(values)]
+    return [in_range(v, f"{name}[{k}]", low, PERIOD_MAX, "s") for k, v in enumerate(values)]
 
 
 def read_layout(path: str | Path) -> Layout:

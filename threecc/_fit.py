@@ -28,6 +28,7 @@ import numpy as np
 from threecc._fit_problem import MODEL_PARAMETERS, Group, Outcome, Problem, Series
 from threecc._params import Params
 from threecc._simulate import METHODS, Trajectory, simulate
+from threecc.checks import positive
 
 #: Parameters that can be fitted: the 3CC-r rates and gains, and the Borg slope.
 FIT_PARAMETERS = ("F", "R", "r", "LD", "LR", "slope")
@@ -455,15 +456,6 @@ def _check_free(free) -> tuple[str, ...]:
     return tuple(name for name in FIT_PARAMETERS if name in free)
 
 
-def _check_positive(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    value = float(value)
-    if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return value
-
-
 def _bounds(free, bounds, method, series, start) -> tuple[np.ndarray, np.ndarray]:
     bounds = dict(bounds or {})
     for name in bounds:
@@ -472,8 +464,8 @@ def _bounds(free, bounds, method, series, start) -> tuple[np.ndarray, np.ndarray
     lower, upper = [], []
     for name in free:
         low, high = bounds.get(name, DEFAULT_BOUNDS[name])
-        low = _check_positive(low, f"bounds[{name!r}] lower")
-        high = _check_positive(high, f"bounds[{name!r}] upper")
+        low = positive(low, f"bounds[{name!r}] lower")
+        high = positive(high, f"bounds[{name!r}] upper")
         if not low < high:
             raise ValueError(f"bounds[{name!r}] must have lower < upper, got ({low}, {high})")
         if name == "r" and low < 1.0:
@@ -642,7 +634,7 @@ def fit(
         params = Params.preset(params)
     if not isinstance(params, Params):
         raise ValueError(f"params must be a threecc.Params or a preset name, got {params!r}")
-    slope = _check_positive(slope, "slope")
+    slope = positive(slope, "slope")
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if method not in METHODS:
@@ -666,7 +658,7 @@ def fit(
     for kind in sigma:
         if kind not in OBSERVABLES:
             raise ValueError(f"sigma: unknown observation {kind!r}; choose from {OBSERVABLES}")
-        sigma[kind] = _check_positive(sigma[kind], f"sigma[{kind!r}]")
+        sigma[kind] = positive(sigma[kind], f"sigma[{kind!r}]")
     sigma = {kind: sigma.get(kind, 1.0) for kind in OBSERVABLES}
 
     series = tuple(
@@ -681,7 +673,7 @@ def fit(
     for name, value in dict(start or {}).items():
         if name not in free:
             raise ValueError(f"start: {name!r} is not a free parameter (free: {free})")
-        start_values[name] = _check_positive(value, f"start[{name!r}]")
+        start_values[name] = positive(value, f"start[{name!r}]")
     lower, upper = _bounds(free, bounds, method, series, start_values)
     base = params.replace(**{name: start_values[name] for name in MODEL_PARAMETERS})
     problem = Problem(
