@@ -198,6 +198,11 @@ class SweepConfig:
     checkpoint_every : int, optional
         Also checkpoint the training after every this many updates; by default only
         :func:`rl.train.train`'s time-based checkpoints (what an interrupted point can lose).
+    second_stage : dict, optional
+        ``{"env_kwargs": {...}, "total_steps": N}``: after the first training, a second one
+        warm-started from its policy with these environment options added (not ``effort`` or
+        ``tau_f``, which stay the point's) for N steps, the rest of the settings the same; the
+        point is the second stage's agent (the human-like user's recipe, docs/pointing_agent.rst).
     """
 
     settings: Any = None
@@ -205,6 +210,7 @@ class SweepConfig:
     eval_seed: int = 2020
     group: str = "G1"
     checkpoint_every: int | None = None
+    second_stage: dict | None = None
 
     def __post_init__(self) -> None:
         from rl import PPOSettings
@@ -222,29 +228,54 @@ class SweepConfig:
         every = self.checkpoint_every
         if every is not None and not (isinstance(every, int) and every >= 1):
             raise ValueError(f"checkpoint_every must be an integer >= 1 or None, got {every!r}")
+        stage = self.second_stage
+        if stage is not None:
+            shape = "{'env_kwargs': {...}, 'total_steps': N}"
+            if not (isinstance(stage, dict) and set(stage) == {"env_kwargs", "total_steps"}):
+                raise ValueError(f"second_stage must be {shape}, got {stage!r}")
+            kwargs, steps = stage["env_kwargs"], stage["total_steps"]
+            if not isinstance(kwargs, dict) or {"effort", "tau_f"} & set(kwargs):
+                raise ValueError(
+                    "second_stage env_kwargs must be a JSON object without effort or tau_f "
+                    f"(the point's), got {kwargs!r}"
+                )
+            if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+                raise ValueError(f"second_stage total_steps must be an integer >= 1, got {steps!r}")
+            # Both stages' settings are checked now, not when a point starts.
+            dataclasses.replace(settings, env_kwargs={**env_kwargs, **kwargs}, total_steps=steps)
+            object.__setattr__(self, "second_stage", json.loads(json.dumps(stage)))
 
     def settings_for(self, point: SweepPoint):
         """The training settings of `point`."""
         env_kwargs = {**self.settings.env_kwargs, "effort": point.effort, "tau_f": point.tau_f}
         return dataclasses.replace(self.settings, env_kwargs=env_kwargs)
 
+    def second_settings_for(self, point: SweepPoint, init_policy: str | os.PathLike):
+        """The settings of `point`'s second stage, warm-started from ``init_policy``."""
+        first = self.settings_for(point)
+        stage = self.second_stage
+        if stage is None:
+            raise ValueError("this configuration has no second stage")
+        return dataclasses.replace(
+            first,
+            env_kwargs={**first.env_kwargs, **stage["env_kwargs"]},
+            total_steps=stage["total_steps"],
+            init_policy=os.fspath(init_policy),
+        )
+
     def fingerprint(self) -> dict[str, Any]:
         """The configuration as plain JSON values: points saved under another one are not reused.
 
         ``checkpoint_every`` is left out: it changes when a run is saved, not its results.
+        ``second_stage`` is there only when set, so one-stage sweeps keep their fingerprints.
         """
-        return json.loads(
-            json.dumps(
-                {
-                    "settings": self.settings.to_dict(),
-                    "evaluation": {
-                        "per_zone": self.per_zone,
-                        "seed": self.eval_seed,
-                        "group": self.group,
-                    },
-                }
-            )
-        )
+        fingerprint: dict[str, Any] = {
+            "settings": self.settings.to_dict(),
+            "evaluation": {"per_zone": self.per_zone, "seed": self.eval_seed, "group": self.group},
+        }
+        if self.second_stage is not None:
+            fingerprint["second_stage"] = self.second_stage
+        return json.loads(json.dumps(fingerprint))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -262,7 +293,8 @@ def run_point(point: SweepPoint, config: SweepConfig, run_dir: str | os.PathLike
     point : SweepPoint
     config : SweepConfig
     run_dir : path-like
-        Run folder of the training (created).
+        Run folder of the training (created); with a second stage, its folders ``stage-1``
+        and ``stage-2``.
 
     Returns
     -------
@@ -294,17 +326,29 @@ def _train_and_evaluate(point: SweepPoint, config: SweepConfig, settings, run_di
     options: dict[str, Any] = {"progress": False}
     if config.checkpoint_every is not None:
         options["checkpoint_every"] = config.checkpoint_every
-    if not (run_dir / "policy.pt").is_file():
-        resumed = False
-        if (run_dir / "checkpoint.pt").is_file():
-            with contextlib.suppress(ValueError):  # unreadable, or other settings: start again
-                resume(run_dir, settings=settings, **options)
-                resumed = True
-        if not resumed:
-            shutil.rmtree(run_dir, ignore_errors=True)
-            train(settings, run_dir, **options)
-    (run_dir / "checkpoint.pt").unlink(missing_ok=True)  # the policy is all a finished point needs
-    metrics = read_metrics(run_dir / "metrics.csv")
+
+    def finish(settings, run_dir: Path) -> list[dict]:
+        """Train `settings` in `run_dir` (or continue or reuse what is there); its metrics."""
+        if not (run_dir / "policy.pt").is_file():
+            resumed = False
+            if (run_dir / "checkpoint.pt").is_file():
+                with contextlib.suppress(ValueError):  # unreadable, other settings: start again
+                    resume(run_dir, settings=settings, **options)
+                    resumed = True
+            if not resumed:
+                shutil.rmtree(run_dir, ignore_errors=True)
+                train(settings, run_dir, **options)
+        (run_dir / "checkpoint.pt").unlink(missing_ok=True)  # the policy is all it needs now
+        return read_metrics(run_dir / "metrics.csv")
+
+    if config.second_stage is None:
+        stages = [finish(settings, run_dir)]
+    else:
+        first = run_dir / "stage-1"
+        stages = [finish(settings, first)]
+        settings = config.second_settings_for(point, first / "policy.pt")
+        run_dir = run_dir / "stage-2"
+        stages.append(finish(settings, run_dir))
     tic = time.perf_counter()
     evaluation = evaluate(
         load_policy(run_dir / "policy.pt"),
@@ -320,8 +364,8 @@ def _train_and_evaluate(point: SweepPoint, config: SweepConfig, settings, run_di
         "tau_f": point.tau_f,
         "overall": evaluation.overall.as_dict(),
         "zones": {zone: summary.as_dict() for zone, summary in evaluation.zones.items()},
-        "total_steps": int(metrics[-1]["steps"]) if metrics else 0,
-        "train_s": float(metrics[-1]["time_s"]) if metrics else 0.0,
+        "total_steps": sum(int(m[-1]["steps"]) for m in stages if m),
+        "train_s": sum(float(m[-1]["time_s"]) for m in stages if m),
         "eval_s": eval_s,
         "host": socket.gethostname(),
         "git_revision": _git_revision(run_dir / "run.json"),
@@ -1174,6 +1218,13 @@ def add_parser(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
         type=int,
         help="also checkpoint every N updates (default: rl.train's time-based checkpoints)",
     )
+    train.add_argument(
+        "--second-stage",
+        type=json_object,
+        metavar="JSON",
+        help="then a second training from each point's policy, e.g. '{\"env_kwargs\": "
+        '{"change_cost": 7200}, "total_steps": 3000000}\'; the point is its agent',
+    )
     ev = p.add_argument_group("evaluation")
     ev.add_argument("--per-zone", type=int, default=5, help="agents per zone (default 5)")
     ev.add_argument("--eval-seed", type=int, default=2020, help="seed of the agents")
@@ -1217,6 +1268,7 @@ def _main(args: argparse.Namespace) -> int:
             eval_seed=args.eval_seed,
             group=args.group,
             checkpoint_every=args.checkpoint_every,
+            second_stage=args.second_stage,
         )
         if args.num_cpus is not None and args.num_cpus < 1:
             raise ValueError(f"--num-cpus must be >= 1, got {args.num_cpus}")

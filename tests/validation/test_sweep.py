@@ -7,6 +7,7 @@ seconds of CPU), and train for real only where they compare with the reference.
 """
 
 import glob
+import hashlib
 import json
 import math
 import os
@@ -293,6 +294,44 @@ def test_interrupted_training_continues_from_its_checkpoint(reference, tmp_path)
     )
     assert len(json.loads((run_dir / "run.json").read_text())["resumed"]) == 1
     assert absolute_results(resumed.rows) == absolute_results(reference.rows[:1])
+
+
+def test_a_second_stage_trains_from_the_first_and_is_the_point(tmp_path):
+    stage = {"env_kwargs": {"change_cost": 2400.0}, "total_steps": 64}
+    config = SweepConfig(TINY, per_zone=1, second_stage=stage)
+    result = run_sweep(
+        (0.1,), ["3cc-r"], out=tmp_path, config=config, backend="local", progress=False
+    )
+    point = SweepPoint("3cc-r", 0.1)
+    first, second = (tmp_path / "runs" / point.key / f"stage-{k}" for k in (1, 2))
+    settings = json.loads((second / "settings.json").read_text())
+    assert settings["env_kwargs"] == {
+        "dt": 0.5,
+        "change_cost": 2400.0,
+        "effort": "3cc-r",
+        "tau_f": 0.1,
+    }
+    assert settings["total_steps"] == 64 and settings["init_policy"] == str(first / "policy.pt")
+    run = json.loads((second / "run.json").read_text())
+    assert (
+        run["init_policy"]["sha256"]
+        == hashlib.sha256((first / "policy.pt").read_bytes()).hexdigest()
+    )
+    (row,) = result.rows
+    assert row["total_steps"] == 128 + 64
+    # The point is the second stage's agent, evaluated in its environment.
+    summary = evaluate(
+        load_policy(second), env_kwargs=settings["env_kwargs"], per_zone=1, progress=False,
+        v_max=row["v_max"],
+    )  # fmt: skip
+    assert row["hit_rate"] == summary.overall.as_dict()["hit_rate"]
+    # The fingerprint has the stage: a one-stage sweep's folder is not taken for it.
+    with pytest.raises(ValueError, match="another configuration"):
+        run_sweep((0.1,), ["3cc-r"], out=tmp_path, config=CONFIG, backend="local", progress=False)
+    with pytest.raises(ValueError, match="without effort or tau_f"):
+        SweepConfig(TINY, second_stage={"env_kwargs": {"tau_f": 0.2}, "total_steps": 64})
+    with pytest.raises(ValueError, match="second_stage must be"):
+        SweepConfig(TINY, second_stage={"total_steps": 64})
 
 
 def flaky_point(point, config, run_dir):
