@@ -939,8 +939,11 @@ def _summary_text(record: dict) -> str:
 
 def _title(config: SweepConfig) -> str:
     s = config.settings
+    steps = f"{s.total_steps:,}"
+    if config.second_stage is not None:
+        steps += f" + {config.second_stage['total_steps']:,} (second stage)"
     return (
-        f"{s.total_steps:,} training steps per point, seed {s.seed}; "
+        f"{steps} training steps per point, seed {s.seed}; "
         f"{4 * config.per_zone} evaluation agents ({config.group})"
     )
 
