@@ -97,6 +97,7 @@ print(
 
 # %%
 # These are predictions of a simulated user (not ratings of people): it lets its arm hang in
-# the rests but moves faster than a person (about 0.3 s from a target's switch to its hit,
-# people 0.7 s), misses more small and high targets than people do (:ref:`generalist`), and
+# the rests but moves faster than the recorded person (movements of 0.55 s against his 0.72 s,
+# onset to stop, by the same code; peak speed 1.5 against 0.5 m/s), misses more small and high targets than
+# people do (:ref:`generalist`), and
 # only the shoulder enters the Borg estimate.
