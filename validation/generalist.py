@@ -256,7 +256,7 @@ class GeneralistResult:
             float(g.matching.agents[1].borg[-1]),
             float(s.matching.agents[1].borg[-1]),
         )
-        # Where the held-out misses are: by target width, and by distance in the person's reach.
+        # Where the held-out misses are: by target width, distance in reach, height and side.
         for name, bins, where in (
             ("targets {} wide", WIDTH_BINS, "width"),
             ("centre {} of the reach away", REACH_BINS, "reach"),
