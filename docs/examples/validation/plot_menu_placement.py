@@ -98,6 +98,6 @@ print(
 # %%
 # These are predictions of a simulated user (not ratings of people): it lets its arm hang in
 # the rests but moves faster than the recorded person (movements of 0.55 s against his 0.72 s,
-# onset to stop, by the same code; peak speed 1.5 against 0.5 m/s), misses more small and high targets than
-# people do (:ref:`generalist`), and
-# only the shoulder enters the Borg estimate.
+# onset to stop, by the same code; peak speed 1.5 against 0.5 m/s), misses more small and
+# high targets than people do (:ref:`generalist`), and only the shoulder enters the Borg
+# estimate.
