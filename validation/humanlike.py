@@ -42,6 +42,7 @@ from validation.metrics import (
     Summary,
     naturalness_terms,
     presentations,
+    rest_speeds,
     summarize,
     time_to_reach,
 )
@@ -221,15 +222,19 @@ class HumanLike:
     agent : Source
         The agent pooled over the zones.
     agent_low_passed : Source
-        The same motions with the agent's velocities low-passed as the person's are
-        (:func:`kinematics.motion_from_record` with ``smoothing``): the movement a motion-capture
-        system would see.
+        The same motions measured as the person's are: velocities low-passed and the shoulder
+        torque estimated from the positions (:func:`kinematics.motion_from_record` with
+        ``smoothing`` and ``body``): what a motion-capture system would see.
     naturalness : Summary
         The thesis's η of the agent over all zones (its ``v_max`` stated).
     person_naturalness : dict
         ``d_E``, ``phi_E``, ``phi_A`` and ``rest_speed`` of the person, by the same functions.
     matching : dict of str to Source
         The agent on the matching task: ``"average man"`` and ``"participant"``.
+    matching_low_passed : dict of str to Source
+        The same motions measured as the person's: velocities low-passed and the shoulder
+        torque estimated from the positions with the body (:func:`kinematics.motion_from_record`
+        with ``smoothing`` and ``body``).
     shoulder_mvt : dict of str to float
         The shoulder MVT (N·m) of each body of `matching`.
     fitts : FittsStudy
@@ -242,6 +247,7 @@ class HumanLike:
     naturalness: Summary
     person_naturalness: dict[str, float]
     matching: dict[str, Source]
+    matching_low_passed: dict[str, Source]
     shoulder_mvt: dict[str, float]
     fitts: FittsStudy
 
@@ -252,6 +258,7 @@ class HumanLike:
         a = self.agent.kinematics.table()
         s = self.agent_low_passed.kinematics.table()
         avg = self.matching["average man"].kinematics.pointing_torque
+        avg_seen = self.matching_low_passed["average man"].kinematics.pointing_torque
         own = self.matching["participant"].kinematics.pointing_torque
         person_torque = self.person.kinematics.pointing_torque
         mvt = self.shoulder_mvt["average man"]
@@ -354,13 +361,23 @@ class HumanLike:
             f"{low:.1f}-{high:.1f} (0.8-1.25x person)",
             goal_met(avg.median, low, high),
         )
+        limit = 3 * person_torque.rate_median
         add(
-            "matching task, average man: torque rate median",
+            "matching task, average man: torque rate median, from the positions as the "
+            "person's (arm.mocap, 0.3 s window)",
+            "N·m/s",
+            person_torque.rate_median,
+            avg_seen.rate_median,
+            f"<= {limit:.1f} (3x person)",
+            avg_seen.rate_median <= limit,
+        )
+        add(
+            "matching task, average man: torque rate median, applied (with the motor noise "
+            "of every control step)",
             "N·m/s",
             person_torque.rate_median,
             avg.rate_median,
-            f"<= {3 * person_torque.rate_median:.1f} (3x person)",
-            avg.rate_median <= 3 * person_torque.rate_median,
+            f"({limit:.1f}: 3x person)",
         )
         add(
             "matching task, average man: torque max",
@@ -411,24 +428,28 @@ class HumanLike:
             a["rest_arm_angle_deg"],
         )
         add("rest: shoulder torque, median", "N·m", p["rest_torque_Nm"], a["rest_torque_Nm"])
-        speed = a["rest_segment_speed_m_s"]
-        add(
-            "rest: mean segment speed (v_UA + v_LA)/2",
-            "m/s",
-            p["rest_segment_speed_m_s"],
-            speed,
-            "<= 0.05",
-            speed <= 0.05,
-        )
+        for label, row in (("exact", a), ("low-passed as the person's", s)):
+            speed = row["rest_segment_speed_m_s"]
+            add(
+                f"rest: mean segment speed (v_UA + v_LA)/2 ({label})",
+                "m/s",
+                p["rest_segment_speed_m_s"],
+                speed,
+                "<= 0.05",
+                speed <= 0.05,
+            )
         n, pn = self.naturalness, self.person_naturalness
         add("d_E (pointing; thesis eq. 5.2-5.3)", "", pn["d_E"], n.d_E)
         add("phi_E (rest; eq. 5.4)", "", pn["phi_E"], n.phi_E)
         add("phi_A (rest; eq. 5.5)", "", pn["phi_A"], n.phi_A)
-        add(f"v_A (rest; eq. 5.6, v_max = {n.v_max:.3g} m/s, the agents' own)", "", None, n.v_A)
+        person_v_a = pn["rest_speed"] / n.v_max
+        own = max(n.rest_speed_max, pn["rest_speed"])
+        whose = "the largest of the agents' and the person's" if n.v_max == own else "given"
+        add(f"v_A (rest; eq. 5.6, v_max = {n.v_max:.3g} m/s, {whose})", "", person_v_a, n.v_A)
         add(
             "eta = 4 - (d_E + phi_E + phi_A + v_A)",
             "",
-            None,
+            4.0 - (pn["d_E"] + pn["phi_E"] + pn["phi_A"] + person_v_a),
             n.naturalness,
             ">= 3.5",
             n.naturalness >= 3.5,
@@ -446,6 +467,10 @@ class HumanLike:
         )
         for label, src in self.matching.items():
             rows.append({"source": f"matching task, {label}", **src.kinematics.table()})
+        for label, src in self.matching_low_passed.items():
+            rows.append(
+                {"source": f"matching task, {label}, as the person's", **src.kinematics.table()}
+            )
         return rows
 
     def markdown(self) -> str:
@@ -527,6 +552,10 @@ class HumanLike:
         colors = {"average man": "tab:blue", "participant": "tab:orange"}
         for label, src in self.matching.items():
             series.append((f"agent, {label}'s body", src.motions[0], colors[label]))
+        seen = self.matching_low_passed["average man"].motions[0]
+        series.append(
+            ("agent, average man's body, from its positions as the person's", seen, "tab:cyan")
+        )
         person = self.person.motions[0]
         pointing = ~person.resting
         start = float(person.t[np.flatnonzero(pointing)[0]]) + 5.0
@@ -744,13 +773,16 @@ def run_humanlike(
     fitts_conditions : sequence of (amplitude, width)
         m; see :data:`FITTS_CONDITIONS`.
     v_max : float, optional
-        Normaliser of ``v_A`` (m/s); default the largest among the agents measured.
+        Normaliser of ``v_A`` (m/s), for the agents and the person alike; default the largest
+        resting ``v_UA + v_LA`` of everything compared, the agents measured and the person (the
+        thesis's normalisation, eq. 5.6).
     progress : bool
 
     Raises
     ------
     ValueError
-        For bad arguments or a recording that cannot be read.
+        For bad arguments, a recording that cannot be read or a `v_max` below a resting
+        speed of the agents or of the person.
     """
     if isinstance(agents, bool) or not isinstance(agents, int) or agents < 1:
         raise ValueError(f"agents must be a positive integer, got {agents!r}")
@@ -769,6 +801,12 @@ def run_humanlike(
     bar = progress_bar(total=len(stages), desc="humanlike", disable=not progress)
     with bar:
         person = Source.of("person", [K.motion_from_recording(data, body)])
+        terms = naturalness_terms(_person_record(person.motions[0]))
+        if v_max is not None and not v_max >= terms["rest_speed"]:
+            raise ValueError(
+                f"v_max must be at least the person's resting segment speed "
+                f"({terms['rest_speed']:.4g} m/s), got {v_max!r}"
+            )
         records = {}
         for zone in zones:
             runs = run_protocol(
@@ -794,11 +832,15 @@ def run_humanlike(
             seed=SEED,
             progress=progress,
         )
-        matching = {}
-        for label, run in zip(bodies, runs, strict=True):
+        matching, matching_low_passed = {}, {}
+        for (label, b), run in zip(bodies.items(), runs, strict=True):
             # The agent starts rested where the person starts pointing.
             motion = K.motion_from_record(run.record, label)
             matching[label] = Source.of(label, [dataclasses.replace(motion, t=motion.t + start)])
+            motion = K.motion_from_record(run.record, label, smoothing=K.SMOOTHING_WINDOW, body=b)
+            matching_low_passed[label] = Source.of(
+                label, [dataclasses.replace(motion, t=motion.t + start)]
+            )
         bar.update(1)
         fitts = fitts_study(
             policy,
@@ -813,8 +855,9 @@ def run_humanlike(
         for z, rs in records.items()
     }
     every = [r for rs in records.values() for r in rs]
-    low_passed = [K.motion_from_record(r, smoothing=K.SMOOTHING_WINDOW) for r in every]
-    terms = naturalness_terms(_person_record(person.motions[0]))
+    low_passed = [K.motion_from_record(r, smoothing=K.SMOOTHING_WINDOW, body=man) for r in every]
+    if v_max is None:
+        v_max = max(float(rest_speeds(every).max()), terms["rest_speed"])
     return HumanLike(
         person=person,
         zones=zone_sources,
@@ -823,6 +866,7 @@ def run_humanlike(
         naturalness=summarize(every, v_max=v_max),
         person_naturalness=terms,
         matching=matching,
+        matching_low_passed=matching_low_passed,
         shoulder_mvt={label: float(b.shoulder_mvt) for label, b in bodies.items()},
         fitts=fitts,
     )
@@ -907,7 +951,8 @@ def add_parser(commands) -> None:
         "--v-max",
         type=float,
         default=None,
-        help="normaliser of v_A in m/s (default: the largest among the agents measured)",
+        help="normaliser of v_A in m/s (default: the largest resting speed of the agents "
+        "measured and the person)",
     )
     parser.add_argument("--env-kwargs", type=json_object, help="JSON environment options")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -31,8 +31,10 @@ Savitzky-Golay derivative over :data:`SMOOTHING_WINDOW` (0.3 s, :func:`arm.mocap
 the filter behind its torque), which removes the Kinect's frame-to-frame jitter; on the
 recording it changes the median peak hand speed by 1 % between 0.1 and 0.3 s windows, so it
 does not bias the comparison. The torque rate is the same forward difference for both, of each
-source's own torque series (the person's comes from smoothed kinematics, the agent's from the
-simulated dynamics).
+source's own torque series: the person's comes from smoothed kinematics, the agent's from the
+simulated dynamics, or, with :func:`motion_from_record`'s ``body``, from its positions by the
+person's code (the applied torque changes from one control step to the next with the motor
+noise, which no estimate from positions shows).
 
 The pointing point is the agent's fingertip and the Kinect's HandRight joint (the hand's
 centre, about 10 cm nearer the elbow than a fingertip).
@@ -214,7 +216,11 @@ class Motion:
 
 
 def motion_from_record(
-    record: Record, label: str = "agent", *, smoothing: float | None = None
+    record: Record,
+    label: str = "agent",
+    *,
+    smoothing: float | None = None,
+    body: Anthropometry | None = None,
 ) -> Motion:
     """The :class:`Motion` of a simulated episode (samples at the end of each control step).
 
@@ -232,7 +238,21 @@ def motion_from_record(
         :data:`SMOOTHING_WINDOW`): it shows the movement a motion-capture system would see,
         without motion at the control rate (a policy that chatters between two postures every
         step moves fast at each step's end but gets nowhere).
+    body : arm.Anthropometry, optional
+        The agent's body; only with `smoothing`. The shoulder torque is then estimated from
+        the record's elbow and wrist positions as a recording's is
+        (:func:`arm.mocap.shoulder_torque` with this body and the same window) instead of
+        being the torque the simulation applied: the load a motion-capture study would have
+        measured of the agent, without the applied torque's changes from one control step to
+        the next (motor noise) that positions cannot show, of a person or of an agent.
+
+    Raises
+    ------
+    ValueError
+        If `body` is given without `smoothing`.
     """
+    if body is not None and smoothing is None:
+        raise ValueError("body estimates the torque from smoothed positions: give smoothing too")
     n = len(record.resting)
     switches = []
     for start, stop in presentations(record):
@@ -247,6 +267,14 @@ def motion_from_record(
         # wherever the motion is polynomial over the window, and needs no segment positions.
         smoothed, _, _ = mocap.derivatives(t, np.concatenate(velocities, axis=1), window=smoothing)
         velocities = (smoothed[:, 0:3], smoothed[:, 3:6], smoothed[:, 6:9])
+    torque = record.shoulder_torque
+    if body is not None:
+        # The record's positions are relative to the shoulder; the hand is rigid on the
+        # forearm, so the wrist gives the forearm's direction as the Kinect's hand joint does.
+        shoulder = np.zeros_like(record.elbow)
+        torque = mocap.shoulder_torque(
+            Arm(body), t, shoulder, record.elbow, record.wrist, window=smoothing
+        )
     return Motion(
         label=label,
         t=t,
@@ -257,7 +285,7 @@ def motion_from_record(
         upper_arm_velocity=velocities[1],
         lower_arm_velocity=velocities[2],
         arm_com=record.arm_com,
-        shoulder_torque=record.shoulder_torque,
+        shoulder_torque=torque,
         resting=np.asarray(record.resting, dtype=bool),
         switches=np.array(switches, dtype=int).reshape(-1, 2),
     )

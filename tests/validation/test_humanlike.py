@@ -54,6 +54,20 @@ def test_humanlike_on_the_shipped_policy(tmp_path, capsys):
     table = (out / "humanlike.md").read_text()
     assert "| measure | unit | person | agent | goal | pass |" in table
     assert "v_max" in table  # the v_A normaliser is stated
+    # The person is in the set compared, so the default v_max keeps every v_A within [0, 1].
+    (v_a,) = [row for measure, row in rows.items() if measure.startswith("v_A")]
+    assert 0.0 < float(v_a["person"]) <= 1.0 and 0.0 < float(v_a["agent"]) <= 1.0
+    with (out / "kinematics.csv").open() as f:
+        sources = {row["source"]: row for row in csv.DictReader(f)}
+    # Two independent estimates of the same load: the torque the simulation applied and the
+    # one inverse dynamics finds from the agent's smoothed positions (as the person's) agree
+    # in the median; the smoothing removes the motor noise's step-to-step changes.
+    applied = sources["matching task, average man"]
+    seen = sources["matching task, average man, as the person's"]
+    assert float(seen["torque_median_Nm"]) == pytest.approx(
+        float(applied["torque_median_Nm"]), rel=0.05
+    )
+    assert float(seen["torque_rate_median_Nm_s"]) < float(applied["torque_rate_median_Nm_s"])
     with (out / "fitts.csv").open() as f:
         fitts = list(csv.DictReader(f))
     assert [round(float(r["id_bits"]), 6) for r in fitts] == [1.0, 2.0, 3.0, 4.0]
@@ -68,6 +82,7 @@ def test_humanlike_on_the_shipped_policy(tmp_path, capsys):
         (["--agents", "0"], "--agents"),
         (["--zones", "ceiling"], "unknown zone"),
         (["--v-max", "-1"], "--v-max"),
+        (["--v-max", "0.01"], "the person's resting segment speed"),
     ],
 )
 @pytest.mark.skipif(RECORDING is None, reason="Jang et al.'s recording (arm.data) is not installed")

@@ -203,6 +203,44 @@ def test_motion_from_record_switches_and_smoothing():
     assert smoothed.speed[3:-3].max() < 0.3  # the chatter averages out (away from the ends)
 
 
+def test_motion_from_record_estimates_a_held_arms_torque_as_a_recordings():
+    # Upper arm straight forward, forearm straight up, held still: the shoulder holds the
+    # arm's weight at the horizontal distance of its centre of mass, by hand
+    # g (m_UA c_UA + m_LA L_UA) with m_LA the forearm, hand and held mass; the record's own
+    # torque (zeros here) is replaced.
+    body = Anthropometry.thesis(hand_extra_mass=0.5)
+    n, dt = 20, 0.05
+    length = body.upper_arm.length
+    zeros = np.zeros((n, 3))
+    record = Record(
+        dt=dt,
+        switch_time=1.3,
+        upper_arm=length,
+        resting=np.zeros(n, bool),
+        hit=np.zeros(n, bool),
+        distance=np.zeros(n),
+        target_index=np.zeros(n, int),
+        elbow=np.tile([length, 0.0, 0.0], (n, 1)),
+        wrist=np.tile([length, 0.0, 0.25], (n, 1)),
+        fingertip=np.tile([length, 0.0, 0.4], (n, 1)),
+        shoulder_torque=zeros,
+        fingertip_velocity=zeros,
+        upper_arm_velocity=zeros,
+        lower_arm_velocity=zeros,
+        arm_com=zeros,
+    )
+    lower_mass = body.lower_arm.mass + body.hand.mass + body.hand_extra_mass
+    expected = 9.81 * (body.upper_arm.mass * body.upper_arm.com + lower_mass * length)
+    m = K.motion_from_record(record, smoothing=K.SMOOTHING_WINDOW, body=body)
+    norm = np.linalg.norm(m.shoulder_torque, axis=1)
+    np.testing.assert_allclose(norm, expected, rtol=1e-9)
+    # About the horizontal axis across the arm (world y); nothing about the others.
+    np.testing.assert_allclose(m.shoulder_torque[:, [0, 2]], 0.0, atol=1e-9)
+    assert K.motion_from_record(record).shoulder_torque is record.shoulder_torque
+    with pytest.raises(ValueError, match="smoothing"):
+        K.motion_from_record(record, body=body)
+
+
 def test_fitts_fit_recovers_a_known_line():
     ids = np.array([1.0, 1.6, 2.3, 3.1, 4.0])
     fit = K.fit_fitts(ids, 0.2 + 0.15 * ids)
