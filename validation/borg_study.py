@@ -26,6 +26,7 @@ from arm.population import JANG_PARTICIPANT
 from rl import Schedule
 from rl.progress import is_terminal, progress_bar
 from threecc import BORG_ANCHORS
+from threecc.checks import in_range, positive
 from threecc.command_line import UsageError, check_output_folder
 from validation import borg_scale
 from validation.command_line import add_policy_argument, load_policy_or_fail
@@ -56,6 +57,66 @@ def pointing_period_ends(schedule: Schedule) -> np.ndarray:
         if k < len(schedule.rests):
             clock += schedule.rests[k]
     return np.array(ends)
+
+
+def steady_load_ratings(
+    group: str | Schedule,
+    pointing_load: float,
+    rest_load: float = 0.0,
+    *,
+    params: threecc.Params | None = None,
+    slope: float = BORG_SLOPE,
+    dt: float = 0.05,
+) -> np.ndarray:
+    """Borg CR10 at the end of each pointing period for a load held steady, without an agent.
+
+    The fatigue model's own answer to the rest groups' question: one 3CC-r (exact) on
+    `pointing_load` while pointing and `rest_load` while resting, rated ``slope · M_F`` as in
+    the study. Whatever an agent does, its ratings order the groups like these when it
+    loads its shoulder alike in both.
+
+    Parameters
+    ----------
+    group : {"G1", "G2"} or rl.Schedule
+    pointing_load, rest_load : float
+        %MVC, in [0, 100].
+    params : threecc.Params, optional
+        Default the thesis's (``"cheema2020"``), the study's.
+    slope : float
+        Borg units per %MVC of M_F.
+    dt : float
+        Sampling of the load, s; the periods' ends must lie on it.
+
+    Returns
+    -------
+    ndarray, shape (periods,)
+
+    Raises
+    ------
+    ValueError
+        For a load outside [0, 100], an unknown group or a `dt` the periods do not fit.
+    """
+    schedule = Schedule.protocol(group) if isinstance(group, str) else Schedule.coerce(group)
+    pointing_load = in_range(pointing_load, "pointing_load", 0.0, 100.0, "%MVC")
+    rest_load = in_range(rest_load, "rest_load", 0.0, 100.0, "%MVC")
+    dt = positive(dt, "dt")
+    params = threecc.Params.preset("cheema2020") if params is None else params
+    durations = [
+        d for k, p in enumerate(schedule.pointing) for d in (p, *schedule.rests[k : k + 1])
+    ]
+    steps = [round(d / dt) for d in durations]
+    if any(
+        not math.isclose(n * dt, d, rel_tol=1e-9, abs_tol=1e-9)
+        for n, d in zip(steps, durations, strict=True)
+    ):
+        raise ValueError(f"dt = {dt} s does not divide the periods {durations}")
+    load = np.concatenate(
+        [np.full(n, pointing_load if k % 2 == 0 else rest_load) for k, n in enumerate(steps)]
+    )
+    t = dt * np.arange(load.size + 1)
+    _, rating = borg_from_torque(t, np.append(load, load[-1]), 100.0, params, slope)
+    ends = np.cumsum(steps)[0::2]
+    return rating[ends]
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,8 @@ import sys
 import matplotlib
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -27,6 +29,7 @@ from validation.borg_study import (
     read_ground_truth,
     rmse,
     spread,
+    steady_load_ratings,
     study_report,
 )
 from validation.metrics import presentations
@@ -66,6 +69,41 @@ def test_pipeline_clips_torques_above_mvt():
 def test_period_ends_of_both_groups():
     np.testing.assert_allclose(pointing_period_ends(Schedule.protocol("G1")), [60, 140, 205, 280])
     np.testing.assert_allclose(pointing_period_ends(Schedule.protocol("G2")), [60, 125, 195, 275])
+
+
+def test_steady_load_without_rests_is_one_constant_load():
+    # With the same load in the rests the schedule disappears: each period's end is rated as
+    # one constant load held from the start (one threecc.simulate over that time).
+    for group in ("G1", "G2"):
+        ratings = steady_load_ratings(group, 12.0, 12.0)
+        for end, rating in zip(
+            pointing_period_ends(Schedule.protocol(group)), ratings, strict=True
+        ):
+            trajectory = threecc.simulate([0.0, end], [12.0, 12.0], PARAMS)
+            assert rating == pytest.approx(0.3 * trajectory.MF[-1], rel=1e-9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(pointing=st.floats(5.0, 40.0), rest=st.floats(0.0, 4.0))
+def test_the_fatigue_model_rates_g1_above_g2_at_the_last_period(pointing, rest):
+    # The model's own ordering of the rest groups (docs/pointing_agent.rst, the Borg study):
+    # G2's 20 s rest comes just before its last period, G1's 15 s, and the recent rest
+    # counts most; so for a shoulder loaded alike in both groups G1 ends above G2, against
+    # the thesis's expectation (G2 more tiring). Both groups start alike.
+    g1, g2 = steady_load_ratings("G1", pointing, rest), steady_load_ratings("G2", pointing, rest)
+    assert g1[0] == g2[0]
+    assert g1[-1] > g2[-1]
+
+
+def test_steady_load_ratings_rises_with_less_rest_before_a_period():
+    # After the second period, G1 has rested 20 s and G2 5 s: with nothing held at rest G2
+    # is the more tired, the expected order.
+    g1, g2 = steady_load_ratings("G1", 10.0), steady_load_ratings("G2", 10.0)
+    assert g2[1] > g1[1] and g2[2] > g1[2]
+    with pytest.raises(ValueError, match="pointing_load"):
+        steady_load_ratings("G1", 120.0)
+    with pytest.raises(ValueError, match="does not divide"):
+        steady_load_ratings("G1", 10.0, dt=0.07)
 
 
 @pytest.mark.parametrize("condition", list(CONDITIONS))
@@ -283,12 +321,12 @@ def test_cli_checks_the_recording_before_any_work_and_writes_nothing(tmp_path):
         pytest.skip("Jang et al.'s recording (arm.data) is not installed")
     truncated = tmp_path / "truncated.dat"
     truncated.write_bytes(recording.read_bytes()[:3000])
-    for given, message in [
+    for bad, message in [
         (tmp_path / "none.dat", "no Kinect recording"),
         (truncated, "truncated"),
     ]:
         out = tmp_path / "out"
-        done = cli("borg-study", "--recording", str(given), "--out", str(out), "--quiet")
+        done = cli("borg-study", "--recording", str(bad), "--out", str(out), "--quiet")
         assert done.returncode == 2, done.stderr
         assert message in done.stderr
         assert len(done.stderr.strip().splitlines()) == 1

@@ -53,10 +53,9 @@ print(borg_scale.describe(6.01), "|", borg_scale.describe(23.7))
 # shoulder torque and, through the same 3CC-r and Borg mapping, into a rating over time; beside
 # it the agent performs the matching task (the recording's zone, pointing periods and rests),
 # once with the participant's body and once as the thesis's average man. The participant
-# (71.1 kg, short arms) is far outside the population the agent was trained on, and with that
-# body the policy moves jerkily; the average man, inside it, loads the shoulder much as the
-# person did. Neither agent lets its arm hang during the rests (see :doc:`/pointing_agent`), so
-# neither recovers there as the person does.
+# (71.1 kg, short arms) is outside the population the agent was trained on, and with that body
+# the policy holds the arm lower than he did; the average man, inside it, loads the shoulder
+# much as the person did. Both let the arm hang during the rests, as the person does.
 
 from validation.recorded import compare_with_recording, default_recording
 
@@ -72,8 +71,50 @@ if recording is not None:
 
 # %%
 # The torque panel draws each trace as its median and interquartile range per two target
-# presentations (an agent's torque jumps with every new target, and drawn raw it hides the
+# presentations (an agent's torque changes with every new target, and drawn raw it hides the
 # person's steady hold); the raw maxima above its range are named on it. The middle panel shows
-# a few seconds raw: the average man's agent hits each target with a short burst of torque and
-# then holds about what the person holds, while with the participant's light body the agent
-# pushes several times harder throughout, and its rating runs past the end of the scale.
+# a few seconds raw: the average man's agent holds about what the person holds, while with the
+# participant's body it holds less, and its rating stays below the person's
+# (:doc:`/layouts`: one agent trained for every body, the generalist, matches him).
+
+# %%
+# The rest groups, by the fatigue model alone
+# -------------------------------------------
+# Jang et al.'s people found G2 more tiring than G1. Hold the shoulder's load steady, with no
+# agent at all, and ask the model (:func:`validation.borg_study.steady_load_ratings`): after
+# the second and third periods G2, which has rested less, is the more tired, but at the end of
+# the fourth G1 is, at every load, because G2 rests 20 s just before its last period and G1
+# 15 s, and the 3CC-r's recovery makes the latest rest count most. An agent that loads its
+# shoulder alike in both groups cannot order them as people did at the last period. A load
+# held at rest (the human-like agent's is about 4 % of its MVT) narrows G1's lead there, and
+# after the second period it already rates G1, with its longer rest at that load, the more
+# tiring.
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from validation.borg_study import steady_load_ratings
+
+loads = np.linspace(5.0, 40.0, 15)
+fig, (per_period, last) = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
+for group, style in (("G1", "-o"), ("G2", "--s")):
+    ratings = steady_load_ratings(group, 10.0)
+    per_period.plot(range(1, 5), ratings, style, label=f"{group}, 10 %MVC, nothing at rest")
+for rest, colour in ((0.0, "tab:blue"), (2.0, "tab:orange"), (4.0, "tab:green")):
+    lead = [
+        steady_load_ratings("G2", x, rest)[-1] - steady_load_ratings("G1", x, rest)[-1]
+        for x in loads
+    ]
+    last.plot(loads, lead, color=colour, label=f"{rest:.0f} %MVC at rest")
+last.axhline(0.0, color="k", lw=0.8)
+per_period.set(xlabel="pointing period", ylabel="Borg CR10 at its end", xticks=range(1, 5))
+last.set(
+    xlabel="load while pointing (%MVC)",
+    ylabel="G2 - G1 at the end of period 4",
+    title="Below zero: G1 rated the more tiring",
+)
+for ax in (per_period, last):
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+print("G1", np.round(steady_load_ratings("G1", 10.0), 2))
+print("G2", np.round(steady_load_ratings("G2", 10.0), 2))
