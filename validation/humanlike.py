@@ -303,16 +303,25 @@ class HumanLike:
             p["onset_movements"],
             a["onset_movements"],
         )
-        for label, row in (("exact", a), ("low-passed as the person's", s)):
-            v = row["switch_peak_speed_m_s"]
-            add(
-                f"peak speed, switch to hit ({label}); person onset to stop",
-                "m/s",
-                peak,
-                v,
-                f"{0.5 * peak:.2f}-{2 * peak:.2f} (0.5-2x person)",
-                goal_met(v, 0.5 * peak, 2 * peak),
-            )
+        # Goals are judged on the agent measured as the person is (velocities low-passed by
+        # the recording's filter); the exact values are shown beside them.
+        goal = f"{0.5 * peak:.2f}-{2 * peak:.2f} (0.5-2x person)"
+        v = s["switch_peak_speed_m_s"]
+        add(
+            "peak speed, switch to hit (low-passed as the person's); person onset to stop",
+            "m/s",
+            peak,
+            v,
+            goal,
+            goal_met(v, 0.5 * peak, 2 * peak),
+        )
+        add(
+            "peak speed, switch to hit (exact); person onset to stop",
+            "m/s",
+            peak,
+            a["switch_peak_speed_m_s"],
+            f"({goal})",
+        )
         add(
             "peak / mean speed (minimum jerk 1.875)",
             "",
@@ -428,16 +437,22 @@ class HumanLike:
             a["rest_arm_angle_deg"],
         )
         add("rest: shoulder torque, median", "N·m", p["rest_torque_Nm"], a["rest_torque_Nm"])
-        for label, row in (("exact", a), ("low-passed as the person's", s)):
-            speed = row["rest_segment_speed_m_s"]
-            add(
-                f"rest: mean segment speed (v_UA + v_LA)/2 ({label})",
-                "m/s",
-                p["rest_segment_speed_m_s"],
-                speed,
-                "<= 0.05",
-                speed <= 0.05,
-            )
+        speed = s["rest_segment_speed_m_s"]
+        add(
+            "rest: mean segment speed (v_UA + v_LA)/2 (low-passed as the person's)",
+            "m/s",
+            p["rest_segment_speed_m_s"],
+            speed,
+            "<= 0.05",
+            speed <= 0.05,
+        )
+        add(
+            "rest: mean segment speed (v_UA + v_LA)/2 (exact)",
+            "m/s",
+            p["rest_segment_speed_m_s"],
+            a["rest_segment_speed_m_s"],
+            "(<= 0.05)",
+        )
         n, pn = self.naturalness, self.person_naturalness
         add("d_E (pointing; thesis eq. 5.2-5.3)", "", pn["d_E"], n.d_E)
         add("phi_E (rest; eq. 5.4)", "", pn["phi_E"], n.phi_E)

@@ -93,20 +93,28 @@ def test_the_thesis_policy_points_at_its_issue_standard():
 
 
 def _shipped_kinematics(zones, per_zone, pointing=30.0, rest=10.0):
+    """The shipped agent's measures as the thesis's average man, measured as the person is
+    (velocities and torque low-passed as a recording's; docs/humanlike.rst)."""
     policy = rl.load_policy(SHIPPED_POLICY)
     schedule = Schedule(pointing=(pointing, pointing), rests=(rest,), switch_time=1.3)
+    body = arm.Anthropometry.thesis()
     motions = []
     for zone in zones:
         runs = run_protocol(
             policy,
-            [arm.Anthropometry.thesis()] * per_zone,
+            [body] * per_zone,
             ZONES[zone],
             schedule,
             env_kwargs=policy_env_kwargs(SHIPPED_POLICY),
             seed=3,
             progress=False,
         )
-        motions += [kinematics.motion_from_record(r.record) for r in runs]
+        motions += [
+            kinematics.motion_from_record(
+                r.record, smoothing=kinematics.SMOOTHING_WINDOW, body=body
+            )
+            for r in runs
+        ]
     return kinematics.measure(motions).table()
 
 
