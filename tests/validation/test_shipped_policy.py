@@ -24,9 +24,11 @@ from validation.protocol import (
 
 #: The ranges of target sizes the shipped agent was trained over (its README's command).
 TRAINING = {"amplitude": [0.2, 0.45], "target_width": [0.03, 0.2]}
+#: The first stages: the generalist's (seed 0) and the shipped agent's (seed 1).
 WARMUP = SHIPPED_POLICY.with_name("pointing-3cc-r-warmup")
+WARMUP_SEED1 = SHIPPED_POLICY.with_name("pointing-3cc-r-warmup-s1")
 #: What the shipped agent's second stage adds to the warm-up's settings (its README's command).
-SECOND_STAGE = {"within_reach": True, "change_cost": 7200, "hit_bonus": 1.0}
+SECOND_STAGE = {"within_reach": True, "change_cost": 7200, "hit_bonus": 1.5}
 #: The generalist's training draws (its README's command; docs/layouts.rst).
 GENERALIST = {
     "effort": "3cc-r",
@@ -45,19 +47,20 @@ PERSON_TORQUE_RATE = 4.25  # N·m/s, median while pointing
 
 
 @pytest.mark.parametrize(
-    ("folder", "env_kwargs"),
+    ("folder", "env_kwargs", "seed"),
     [
-        (SHIPPED_POLICY, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING, **SECOND_STAGE}),
-        (WARMUP, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING}),
-        (GENERALIST_POLICY, GENERALIST),
-        (THESIS_POLICY, {"effort": "3cc-r", "tau_f": 0.1, "model": "thesis"}),
+        (SHIPPED_POLICY, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING, **SECOND_STAGE}, 1),
+        (WARMUP_SEED1, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING}, 1),
+        (WARMUP, {"effort": "3cc-r", "tau_f": 0.1, **TRAINING}, 0),
+        (GENERALIST_POLICY, GENERALIST, 0),
+        (THESIS_POLICY, {"effort": "3cc-r", "tau_f": 0.1, "model": "thesis"}, 0),
     ],
 )
-def test_shipped_policies_have_their_provenance(folder, env_kwargs):
+def test_shipped_policies_have_their_provenance(folder, env_kwargs, seed):
     run = json.loads((folder / "run.json").read_text())
     settings = json.loads((folder / "settings.json").read_text())
     assert len(run["git_revision"]) == 40 and run["git_dirty"] is False
-    assert run["seed"] == settings["seed"] == 0
+    assert run["seed"] == settings["seed"] == seed
     assert settings["env_kwargs"] == env_kwargs
     assert (folder / "policy.pt").stat().st_size < 500_000  # small, as promised
     # A warm-started policy names the file it started from; a shipped one has its digest (an
@@ -135,8 +138,9 @@ def test_the_shipped_policy_moves_like_a_person_where_it_was_shown_to():
 
 
 def test_the_shipped_policy_meets_the_human_like_issues_protocol_goals():
-    # The issue's goals on the protocol in full (20 agents, four zones, G1). Two goals elsewhere
-    # are not met (docs/pointing_agent.rst): the matching task's torque rate and η.
+    # The issue's goals on the protocol in full (four zones, G1) as the thesis's average man
+    # (5 per zone), measured as the person is. η is not met, nor by the recorded person
+    # (docs/humanlike.rst).
     row = _shipped_kinematics(tuple(ZONES), 5, pointing=60.0, rest=20.0)
     assert row["hit_fraction"] >= 0.9
     assert goal_met(row["switch_duration_s"], 0.4, 1.0)
@@ -144,6 +148,18 @@ def test_the_shipped_policy_meets_the_human_like_issues_protocol_goals():
     assert row["switch_path_ratio"] <= 1.3
     assert row["rest_elbow_flexion_deg"] <= 30.0
     assert row["rest_segment_speed_m_s"] <= 0.05
+
+
+def test_the_shipped_policy_hits_the_thesis_populations_targets():
+    # The hit-rate goal for the 20 agents of `python -m validation evaluate` (the thesis's
+    # population: 5 per zone, two women among them), protocol G1.
+    from validation.evaluate import evaluate
+
+    result = evaluate(
+        rl.load_policy(SHIPPED_POLICY), env_kwargs=policy_env_kwargs(SHIPPED_POLICY), progress=False
+    )
+    assert result.overall.n_agents == 20
+    assert result.overall.hit_rate >= 0.9
 
 
 def test_the_shipped_generalist_meets_every_goal_of_the_layout_issue():

@@ -39,8 +39,8 @@ result = run_humanlike(
 # --------------
 # The person's movements (black) last about 0.7 s and peak near 0.5 m/s, close to the
 # bell of minimum jerk though flatter (the 0.15 m/s threshold cuts the slow ends). The agent's
-# movements have the bell's shape, peak in their middle and last about 0.65 s from onset to
-# stop, at about 1.0 m/s, twice the person's speed (the thesis's agent peaks at 8 m/s; the
+# movements have the bell's shape, peak a little before their middle and last about 0.6 s from
+# onset to stop, at about 1.0 m/s, twice the person's speed (the thesis's agent peaks at 8 m/s; the
 # first stage of the agent's training, alone, at 1.3: :doc:`/pointing_agent` says why a
 # second stage at a higher torque-change cost is what slows it).
 
@@ -50,10 +50,12 @@ fig = result.speed_figure()
 # Shoulder torque on the matching task
 # ------------------------------------
 # The agent does the recorded person's task (zone, pointing and rest periods). As the thesis's
-# average man its median torque is near the person's and its largest far below the MVT; it
-# changes faster than the person's (a median rate about three times the person's, against
-# twenty times for the thesis's agent). With the participant's own body (lighter, shorter arms,
-# outside the agent's training population) it holds the arm differently, lower: the
+# average man its median torque is near the person's and its largest far below the MVT. The
+# torque the simulation applies changes faster than the person's (a median rate under three
+# times his, against twenty times for the thesis's agent), most of it the motor noise of each
+# control step; estimated from the agent's positions as the person's is (the cyan trace), it
+# changes at less than twice his rate. With the participant's own body (lighter, shorter
+# arms, outside the agent's training population) it holds the arm a little lower: the
 # generalist (:ref:`generalist`) holds it as the person did.
 
 fig = result.torque_figure()
