@@ -132,12 +132,13 @@ def fitts_study(
     (1.3 s) in `zone`, with the environment's ``amplitude`` and ``target_width`` set. The
     movement time of a presentation is from the switch to its first hit
     (:func:`validation.metrics.time_to_reach`); presentations never reached are left out of
-    the median and counted in the hit rate. The fit needs the medians of at least two IDs.
+    the median and counted in the hit rate. The fit needs the medians of at least two IDs;
+    with fewer (a policy that does not point) its ``a``, ``b`` and R² are NaN.
 
     Raises
     ------
     ValueError
-        For fewer than two conditions, or fewer than two reached.
+        For fewer than two conditions.
     """
     if len(conditions) < 2:
         raise ValueError("Fitts' law needs at least two (amplitude, width) conditions")
@@ -163,8 +164,10 @@ def fitts_study(
     index = K.index_of_difficulty(amplitude, width)
     medians = np.array(medians)
     ok = np.isfinite(medians)
-    if ok.sum() < 2:
-        raise ValueError("the policy reached targets at fewer than two indices of difficulty")
+    # A policy that reaches targets at fewer than two IDs has no Fitts' law to fit: NaN, which
+    # fails the goals, rather than no report at all.
+    nan = float("nan")
+    fit = K.fit_fitts(index[ok], medians[ok]) if ok.sum() >= 2 else K.FittsFit(nan, nan, nan)
     return FittsStudy(
         amplitude=amplitude,
         width=width,
@@ -172,7 +175,7 @@ def fitts_study(
         movement_time=medians,
         quartiles=np.array(quartiles, dtype=float),
         hit_rate=np.array(rates),
-        fit=K.fit_fitts(index[ok], medians[ok]),
+        fit=fit,
         dt=float(runs[0].record.dt),
     )
 
@@ -639,13 +642,16 @@ class HumanLike:
                 fontsize="x-small",
             )
         grid = np.linspace(0, f.index.max() + 0.5, 50)
-        ax.plot(
-            grid,
-            f.fit.a + f.fit.b * grid,
-            "k-",
-            lw=1,
-            label=f"MT = {f.fit.a:.3f} + {f.fit.b:.3f} ID, R² = {f.fit.r2:.2f}",
-        )
+        if np.isfinite(f.fit.b):
+            ax.plot(
+                grid,
+                f.fit.a + f.fit.b * grid,
+                "k-",
+                lw=1,
+                label=f"MT = {f.fit.a:.3f} + {f.fit.b:.3f} ID, R² = {f.fit.r2:.2f}",
+            )
+        else:
+            ax.plot([], [], " ", label="no fit: targets reached at fewer than two IDs")
         person = self.person.kinematics.table()["onset_duration_s"]
         ax.axhline(
             person,
@@ -658,8 +664,8 @@ class HumanLike:
             xlabel="index of difficulty log2(A/W + 1) (bits)",
             ylabel="movement time, switch to hit (s)",
             title=f"Fitts' law (times are multiples of the {f.dt:.2f} s control period)",
-            xlim=(0, None),
-            ylim=(0, 1.15 * max(person, np.nanmax(f.quartiles))),
+            xlim=(0, f.index.max() + 0.5),
+            ylim=(0, 1.15 * max([person, *f.quartiles[np.isfinite(f.quartiles)]])),
         )
         ax.title.set_fontsize("medium")
         ax.grid(alpha=0.3)

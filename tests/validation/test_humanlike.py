@@ -107,3 +107,28 @@ def test_a_goal_met_but_for_the_rounding_of_sample_times_is_met():
 def test_fitts_study_needs_two_conditions():
     with pytest.raises(ValueError, match="two"):
         fitts_study(lambda obs: np.zeros((len(obs), 4)), [], conditions=[(0.3, 0.1)])
+
+
+@pytest.mark.skipif(RECORDING is None, reason="Jang et al.'s recording (arm.data) is not installed")
+def test_a_policy_that_does_not_point_gets_its_report_with_the_goals_failed(tmp_path):
+    # No torque at all: the arm hangs, no target is ever reached, Fitts' law cannot be fitted.
+    # The report still comes, every file of it, and says so.
+    from validation.humanlike import run_humanlike, write_humanlike
+
+    def limp(observations):
+        return np.zeros((len(observations), 4), dtype=np.float32)
+
+    result = run_humanlike(
+        limp,
+        RECORDING,
+        env_kwargs={"effort": "3cc-r", "tau_f": 0.1},
+        agents=1,
+        zones=["shoulder-bent"],
+        progress=False,
+    )
+    rows = {row["measure"]: row for row in result.table()}
+    assert rows["hit rate (protocol, switch 1.3 s)"]["agent"] == 0.0
+    assert rows["hit rate (protocol, switch 1.3 s)"]["pass"] == "FAIL"
+    assert rows["Fitts slope b (MT = a + b ID)"]["pass"] == "FAIL"
+    assert np.isnan(result.fitts.fit.r2)
+    assert len(write_humanlike(result, tmp_path / "out")) == len(FILES)
