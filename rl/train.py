@@ -618,6 +618,8 @@ def plot_learning_curve(
     ]
     steps = col("steps")
     fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), layout="constrained")
+    # Room between the columns: a twin axis's label would touch the next panel's.
+    fig.get_layout_engine().set(wspace=0.06)
     for k, (ax, (name, left, right)) in enumerate(zip(axes.flat, panels, strict=True)):
         y = col(left[0])
         ok = ~np.isnan(y)  # episode means are NaN in updates where no episode ended
