@@ -754,6 +754,18 @@ def study_report(
         )
     else:
         report.paragraph("The conditions run allow none of the thesis's comparisons.")
+    if any(row["expectation"].startswith("G1 less") for row in expectations):
+        g1, g2 = steady_load_ratings("G1", 10.0), steady_load_ratings("G2", 10.0)
+        report.paragraph(
+            "The fatigue model alone orders the rest groups at the last period. Holding a "
+            "steady 10 %MVC while pointing and nothing while resting, with no agent, the "
+            f"3CC-r (the thesis's parameters) rates G1 {g1[-1]:.2f} and G2 {g2[-1]:.2f} at the "
+            "end of the fourth period, since G2 rests 20 s just before it and G1 15 s; after "
+            f"the second period G2 is the more tired ({g2[1]:.2f} against {g1[1]:.2f}). It does "
+            "so at every steady load from 5 to 40 %MVC "
+            "(validation.borg_study.steady_load_ratings): a policy that loads the shoulder "
+            "alike in both groups cannot rate G2 above G1 at the last period."
+        )
     report.heading("Error to the observed ratings")
     if errors:
         report.items([f"RMSE {name}: {value:.2f}" for name, value in errors.items()])

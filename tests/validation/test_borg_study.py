@@ -225,6 +225,29 @@ def test_report_marks_values_beyond_the_scale_and_defines_its_codes():
     revision = json.loads((SHIPPED_POLICY / "run.json").read_text())["git_revision"]
     assert f"<dt>trained at revision</dt><dd>{revision}</dd>" in page
     assert "(borg_study.png)" in markdown and "data:image/png;base64," in page
+    assert "fatigue model alone" not in markdown  # no rest-group comparison was run
+
+
+def test_report_says_the_rest_groups_order_at_the_end_is_the_models():
+    study = BorgStudy({"H-G1": result("H-G1", [2.0, 3.0]), "H-G2": result("H-G2", [2.0, 3.1])})
+    fig = plt.figure()
+    png = png_bytes(fig)
+    plt.close(fig)
+    report = study_report(
+        study,
+        study.table(),
+        None,
+        None,
+        {"borg_study.png": png},
+        policy=policy_provenance(SHIPPED_POLICY),
+        subjects=(2, 0, 7),
+        recording=None,
+        outputs=[],
+    )
+    markdown = report.markdown()
+    g1, g2 = steady_load_ratings("G1", 10.0), steady_load_ratings("G2", 10.0)
+    assert "The fatigue model alone orders the rest groups" in markdown
+    assert f"rates G1 {g1[-1]:.2f} and G2 {g2[-1]:.2f}" in markdown
 
 
 def test_provenance_of_a_policy_without_a_readable_record(tmp_path):
