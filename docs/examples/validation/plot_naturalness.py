@@ -52,8 +52,8 @@ def angles(record):
 # its elbow against the stop at 150° of flexion while resting, the hand near the shoulder and
 # ready for the next target: its reward pays nothing for a relaxed arm, and a folded forearm
 # costs it nothing. The human-like agent pays for every joint's torque, so between pointing
-# periods it lets the arm hang straight, as the recorded person does (elbow 19°, arm 9° from
-# hanging: :doc:`/humanlike`).
+# periods it lets the arm down, within a few seconds here, and hang straight, as the recorded
+# person does (elbow 19°, arm 9° from hanging: :doc:`/humanlike`).
 
 fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True, layout="constrained")
 for (label, result), color in zip(runs.items(), ("tab:orange", "tab:blue"), strict=True):
