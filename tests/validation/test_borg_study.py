@@ -190,16 +190,14 @@ def test_spread_of_24_subjects_and_of_one():
     assert np.isnan(one["borg_sd"]) and np.isnan(one["borg_ci_low"])
 
 
-def test_report_marks_values_beyond_the_scale_and_defines_its_codes():
-    study = BorgStudy({"H-G1": result("H-G1", [9.0, 15.0]), "L-G1": result("L-G1", [1.0, 2.0])})
-    rows = study.table()
-    assert rows[3]["n_beyond_scale"] == 1
+def report_of(study):
+    """The report of `study` with an empty figure, the shipped policy and no recording."""
     fig = plt.figure()
     png = png_bytes(fig)
     plt.close(fig)
-    report = study_report(
+    return study_report(
         study,
-        rows,
+        study.table(),
         None,
         None,
         {"borg_study.png": png},
@@ -208,6 +206,12 @@ def test_report_marks_values_beyond_the_scale_and_defines_its_codes():
         recording=None,
         outputs=["borg_study.csv"],
     )
+
+
+def test_report_marks_values_beyond_the_scale_and_defines_its_codes():
+    study = BorgStudy({"H-G1": result("H-G1", [9.0, 15.0]), "L-G1": result("L-G1", [1.0, 2.0])})
+    assert study.table()[3]["n_beyond_scale"] == 1
+    report = report_of(study)
     page, markdown = report.html(), report.markdown()
     # The last period's maximum (15) and mean (12) are beyond the scale; the SD (4.24) is not.
     assert '<td class="number flag">15.00 (beyond the scale)</td>' in page
@@ -230,21 +234,7 @@ def test_report_marks_values_beyond_the_scale_and_defines_its_codes():
 
 def test_report_says_the_rest_groups_order_at_the_end_is_the_models():
     study = BorgStudy({"H-G1": result("H-G1", [2.0, 3.0]), "H-G2": result("H-G2", [2.0, 3.1])})
-    fig = plt.figure()
-    png = png_bytes(fig)
-    plt.close(fig)
-    report = study_report(
-        study,
-        study.table(),
-        None,
-        None,
-        {"borg_study.png": png},
-        policy=policy_provenance(SHIPPED_POLICY),
-        subjects=(2, 0, 7),
-        recording=None,
-        outputs=[],
-    )
-    markdown = report.markdown()
+    markdown = report_of(study).markdown()
     g1, g2 = steady_load_ratings("G1", 10.0), steady_load_ratings("G2", 10.0)
     assert "The fatigue model alone orders the rest groups" in markdown
     assert f"rates G1 {g1[-1]:.2f} and G2 {g2[-1]:.2f}" in markdown
