@@ -114,6 +114,7 @@ def steady_load_ratings(
         [np.full(n, pointing_load if k % 2 == 0 else rest_load) for k, n in enumerate(steps)]
     )
     t = dt * np.arange(load.size + 1)
+    # The study's own pipeline: a load in %MVC is the torque of a shoulder whose MVT is 100.
     _, rating = borg_from_torque(t, np.append(load, load[-1]), 100.0, params, slope)
     ends = np.cumsum(steps)[0::2]
     return rating[ends]
