@@ -306,8 +306,9 @@ class HumanLike:
             p["onset_movements"],
             a["onset_movements"],
         )
-        # Goals are judged on the agent measured as the person is (velocities low-passed by
-        # the recording's filter); the exact values are shown beside them.
+        # The peak speed is judged on the agent measured as the person is (velocities
+        # low-passed by the recording's filter), the exact value shown beside it; the torque
+        # rate and the resting speed are judged both ways.
         goal = f"{0.5 * peak:.2f}-{2 * peak:.2f} (0.5-2x person)"
         v = s["switch_peak_speed_m_s"]
         add(
@@ -383,13 +384,17 @@ class HumanLike:
             f"<= {limit:.1f} (3x person)",
             avg_seen.rate_median <= limit,
         )
+        # Also the torque applied, the load the arm bears: a policy that chatters at the
+        # control rate changes it fast while its smoothed positions barely show it (the
+        # thesis's agent: 89 N·m/s applied, 2 from its positions).
         add(
             "matching task, average man: torque rate median, applied (with the motor noise "
             "of every control step)",
             "N·m/s",
             person_torque.rate_median,
             avg.rate_median,
-            f"({limit:.1f}: 3x person)",
+            f"<= {limit:.1f} (3x person)",
+            avg.rate_median <= limit,
         )
         add(
             "matching task, average man: torque max",
@@ -449,12 +454,14 @@ class HumanLike:
             "<= 0.05",
             speed <= 0.05,
         )
+        exact_speed = a["rest_segment_speed_m_s"]
         add(
             "rest: mean segment speed (v_UA + v_LA)/2 (exact)",
             "m/s",
             p["rest_segment_speed_m_s"],
-            a["rest_segment_speed_m_s"],
-            "(<= 0.05)",
+            exact_speed,
+            "<= 0.05",
+            exact_speed <= 0.05,
         )
         n, pn = self.naturalness, self.person_naturalness
         add("d_E (pointing; thesis eq. 5.2-5.3)", "", pn["d_E"], n.d_E)

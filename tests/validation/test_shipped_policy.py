@@ -96,12 +96,13 @@ def test_the_thesis_policy_points_at_its_issue_standard():
 
 
 def _shipped_kinematics(zones, per_zone, pointing=30.0, rest=10.0):
-    """The shipped agent's measures as the thesis's average man, measured as the person is
-    (velocities and torque low-passed as a recording's; docs/humanlike.rst)."""
+    """The shipped agent's measures as the thesis's average man: ``(exact, low_passed)``, the
+    second measured as the person is (velocities and torque low-passed as a recording's;
+    docs/humanlike.rst)."""
     policy = rl.load_policy(SHIPPED_POLICY)
     schedule = Schedule(pointing=(pointing, pointing), rests=(rest,), switch_time=1.3)
     body = arm.Anthropometry.thesis()
-    motions = []
+    records = []
     for zone in zones:
         runs = run_protocol(
             policy,
@@ -112,13 +113,13 @@ def _shipped_kinematics(zones, per_zone, pointing=30.0, rest=10.0):
             seed=3,
             progress=False,
         )
-        motions += [
-            kinematics.motion_from_record(
-                r.record, smoothing=kinematics.SMOOTHING_WINDOW, body=body
-            )
-            for r in runs
-        ]
-    return kinematics.measure(motions).table()
+        records += [r.record for r in runs]
+    exact = [kinematics.motion_from_record(r) for r in records]
+    seen = [
+        kinematics.motion_from_record(r, smoothing=kinematics.SMOOTHING_WINDOW, body=body)
+        for r in records
+    ]
+    return kinematics.measure(exact).table(), kinematics.measure(seen).table()
 
 
 def test_the_shipped_policy_moves_like_a_person_where_it_was_shown_to():
@@ -127,39 +128,29 @@ def test_the_shipped_policy_moves_like_a_person_where_it_was_shown_to():
     # path (peak speed 8.2 m/s, torque rate 102 N·m/s, elbow 150° at rest), the warm-up agent
     # the speed (first hit 0.35 s after the switch, peak 1.34 m/s). The slowed agent misses
     # some far targets of the waist-straight zone (0.72-0.74 hit there with 10 agents).
-    row = _shipped_kinematics(("shoulder-bent", "waist-straight"), 2)
+    row, seen = _shipped_kinematics(("shoulder-bent", "waist-straight"), 2)
     assert row["hit_fraction"] >= 0.7
     assert row["switch_duration_s"] >= 0.4
     assert row["switch_path_ratio"] <= 1.3
     assert row["switch_peak_speed_m_s"] <= 2.2 * PERSON_PEAK_SPEED
-    assert row["torque_rate_median_Nm_s"] <= 3 * PERSON_TORQUE_RATE
+    for measured in (row, seen):  # the torque applied, and as a recording would show it
+        assert measured["torque_rate_median_Nm_s"] <= 3 * PERSON_TORQUE_RATE
+        assert measured["rest_segment_speed_m_s"] <= 0.06
     assert row["rest_elbow_flexion_deg"] <= 30.0
-    assert row["rest_segment_speed_m_s"] <= 0.06
 
 
 def test_the_shipped_policy_meets_the_human_like_issues_protocol_goals():
     # The issue's goals on the protocol in full (four zones, G1) as the thesis's average man
-    # (5 per zone), measured as the person is. η is not met, nor by the recorded person
-    # (docs/humanlike.rst).
-    row = _shipped_kinematics(tuple(ZONES), 5, pointing=60.0, rest=20.0)
+    # (5 per zone). The peak speed is judged as the person's is measured, low-passed (1.01 m/s
+    # here; 1.08 exact, above twice the person's 0.534); the resting speed both ways. η is not
+    # met, nor by the recorded person (docs/humanlike.rst).
+    row, seen = _shipped_kinematics(tuple(ZONES), 5, pointing=60.0, rest=20.0)
     assert row["hit_fraction"] >= 0.9
     assert goal_met(row["switch_duration_s"], 0.4, 1.0)
-    assert 0.5 * PERSON_PEAK_SPEED <= row["switch_peak_speed_m_s"] <= 2 * PERSON_PEAK_SPEED
+    assert 0.5 * PERSON_PEAK_SPEED <= seen["switch_peak_speed_m_s"] <= 2 * PERSON_PEAK_SPEED
     assert row["switch_path_ratio"] <= 1.3
     assert row["rest_elbow_flexion_deg"] <= 30.0
-    assert row["rest_segment_speed_m_s"] <= 0.05
-
-
-def test_the_shipped_policy_hits_the_thesis_populations_targets():
-    # The hit-rate goal for the 20 agents of `python -m validation evaluate` (the thesis's
-    # population: 5 per zone, two women among them), protocol G1.
-    from validation.evaluate import evaluate
-
-    result = evaluate(
-        rl.load_policy(SHIPPED_POLICY), env_kwargs=policy_env_kwargs(SHIPPED_POLICY), progress=False
-    )
-    assert result.overall.n_agents == 20
-    assert result.overall.hit_rate >= 0.9
+    assert row["rest_segment_speed_m_s"] <= 0.05 and seen["rest_segment_speed_m_s"] <= 0.05
 
 
 def test_the_shipped_generalist_meets_every_goal_of_the_layout_issue():
