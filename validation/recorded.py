@@ -192,16 +192,20 @@ class RecordedComparison:
             if mvt <= top:
                 whole.axhline(mvt, color="0.5", lw=0.8, ls=":")
         if mvts:
-            whole.text(
-                0.995,
-                min(mvts[0], top),
-                " shoulder MVT " + " / ".join(f"{m:.1f}" for m in mvts) + " N·m",
-                transform=whole.get_yaxis_transform(),
-                ha="right",
-                va="bottom",
-                fontsize="x-small",
-                color="0.35",
-            )
+            text = "shoulder MVT " + " / ".join(f"{m:.1f}" for m in mvts) + " N·m"
+            if mvts[0] <= top:
+                whole.text(
+                    0.995,
+                    mvts[0],
+                    text,
+                    transform=whole.get_yaxis_transform(),
+                    ha="right",
+                    va="bottom",
+                    fontsize="x-small",
+                    color="0.35",
+                )
+            else:  # in the legend: above the axes it would run into the title
+                whole.plot([], [], " ", label=f"{text} (above this range)")
         clipped = [
             f"{label.removeprefix('simulated agent, ')}: {float(torque.max()):.0f} N·m at "
             f"{float(time[np.argmax(torque)]):.0f} s"
