@@ -153,6 +153,18 @@ def test_the_shipped_policy_meets_the_human_like_issues_protocol_goals():
     assert row["rest_segment_speed_m_s"] <= 0.05 and seen["rest_segment_speed_m_s"] <= 0.05
 
 
+def test_the_shipped_policy_hits_the_thesis_populations_targets():
+    # The hit-rate goal for the 20 agents of `python -m validation evaluate` (the thesis's
+    # population: 5 per zone, two women among them), protocol G1.
+    from validation.evaluate import evaluate
+
+    result = evaluate(
+        rl.load_policy(SHIPPED_POLICY), env_kwargs=policy_env_kwargs(SHIPPED_POLICY), progress=False
+    )
+    assert result.overall.n_agents == 20
+    assert result.overall.hit_rate >= 0.9
+
+
 def test_the_shipped_generalist_meets_every_goal_of_the_layout_issue():
     # The layout issue's goals for the generalist (validation.generalist): within 10 % of the
     # specialist on the protocol, >= 0.9 of the held-out layouts' targets hit, the participant's
